@@ -1,0 +1,51 @@
+#include <cerrno>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <random>
+#include <sstream>
+#include <unistd.h>
+
+#include "surfelwave/io.h"
+
+namespace surfelwave {
+
+Result<std::string> readFile(const std::string& path) {
+  std::error_code ec;
+  if (!std::filesystem::exists(path, ec)) return Status(ErrorCode::kFileNotFound, path + ": no such file");
+  if (std::filesystem::is_directory(path, ec)) return Status(ErrorCode::kFileRead, path + ": is a directory");
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return Status(ErrorCode::kFileRead, path + ": cannot open: " + std::strerror(errno));
+  std::ostringstream buffer;
+  buffer << in.rdbuf();
+  if (in.bad()) return Status(ErrorCode::kFileRead, path + ": read failed");
+  return buffer.str();
+}
+
+Status writeFileAtomic(const std::string& path, const std::string& bytes) {
+  namespace fs = std::filesystem;
+  const fs::path target(path);
+  // Unique per process so concurrent writers of the same target never share a temporary.
+  const std::string tmp = (target.parent_path() / ("." + target.filename().string() + ".tmp" +
+                                                   std::to_string(::getpid())))
+                              .string();
+  FILE* f = std::fopen(tmp.c_str(), "wb");
+  if (!f) return Status(ErrorCode::kFileWrite, path + ": cannot create " + tmp + ": " + std::strerror(errno));
+  const bool written = std::fwrite(bytes.data(), 1, bytes.size(), f) == bytes.size();
+  const bool flushed = std::fflush(f) == 0;
+  const bool closed = std::fclose(f) == 0;
+  if (!written || !flushed || !closed) {
+    std::remove(tmp.c_str());
+    return Status(ErrorCode::kFileWrite, path + ": write failed: " + std::strerror(errno));
+  }
+  std::error_code ec;
+  fs::rename(tmp, target, ec);
+  if (ec) {
+    std::remove(tmp.c_str());
+    return Status(ErrorCode::kFileWrite, path + ": cannot rename temporary file: " + ec.message());
+  }
+  return Status();
+}
+
+}  // namespace surfelwave
