@@ -2,9 +2,7 @@
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
-#include <fstream>
 #include <random>
-#include <sstream>
 #include <unistd.h>
 
 #include "surfelwave/io.h"
@@ -15,12 +13,22 @@ Result<std::string> readFile(const std::string& path) {
   std::error_code ec;
   if (!std::filesystem::exists(path, ec)) return Status(ErrorCode::kFileNotFound, path + ": no such file");
   if (std::filesystem::is_directory(path, ec)) return Status(ErrorCode::kFileRead, path + ": is a directory");
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return Status(ErrorCode::kFileRead, path + ": cannot open: " + std::strerror(errno));
-  std::ostringstream buffer;
-  buffer << in.rdbuf();
-  if (in.bad()) return Status(ErrorCode::kFileRead, path + ": read failed");
-  return buffer.str();
+  FILE* f = std::fopen(path.c_str(), "rb");
+  if (!f) return Status(ErrorCode::kFileRead, path + ": cannot open: " + std::strerror(errno));
+  std::string bytes;
+  const auto size = std::filesystem::file_size(path, ec);
+  if (!ec) bytes.resize(size);
+  const std::size_t got = ec ? 0 : std::fread(bytes.data(), 1, bytes.size(), f);
+  // A file that is not a regular file, or that changed size while read, is read to its end.
+  if (ec || got != bytes.size()) {
+    bytes.resize(got);
+    char chunk[65536];
+    for (std::size_t n; (n = std::fread(chunk, 1, sizeof chunk, f)) > 0;) bytes.append(chunk, n);
+  }
+  const bool failed = std::ferror(f) != 0;
+  std::fclose(f);
+  if (failed) return Status(ErrorCode::kFileRead, path + ": read failed");
+  return bytes;
 }
 
 Status writeFileAtomic(const std::string& path, const std::string& bytes) {
