@@ -28,6 +28,8 @@ enum class ErrorCode : int {
   kMissingProperty = 209,   // a required property is absent (e.g. no x y z)
   // 3xx: the caller asked for something impossible.
   kInvalidArgument = 300,
+  // 4xx: the surface is not what the method needs.
+  kDisconnected = 400,      // the surfels fall apart into several pieces
 };
 
 // A short stable identifier for a code, e.g. "truncated".

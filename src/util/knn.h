@@ -36,6 +36,13 @@ class PointKdTree {
     index_.radiusSearch(q.data(), radius * radius, out, params);
   }
 
+  // A search with a caller-defined nanoflann result set (addPoint / worstDist / full / size,
+  // distances squared), e.g. "nearest point that satisfies a predicate".
+  template <class ResultSet>
+  void search(const Eigen::Vector3d& q, ResultSet& result) const {
+    index_.findNeighbors(result, q.data(), nanoflann::SearchParams());
+  }
+
  private:
   struct Adaptor {
     const std::vector<Eigen::Vector3d>* points;

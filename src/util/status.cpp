@@ -19,6 +19,7 @@ const char* errorCodeName(ErrorCode code) {
     case ErrorCode::kUnsupported: return "unsupported";
     case ErrorCode::kMissingProperty: return "missing_property";
     case ErrorCode::kInvalidArgument: return "invalid_argument";
+    case ErrorCode::kDisconnected: return "disconnected";
   }
   return "unknown";
 }

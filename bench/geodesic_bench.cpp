@@ -1,0 +1,140 @@
+// Geodesics: the paper's Table 1 (accuracy on analytic shapes) and Table 2 (graph build time),
+// Dijkstra with a binary heap against a radix heap, and the cost of the refined mode.
+// Run: build/bench/geodesic_bench [--quick]   (--quick skips the 1.28M-surfel input)
+#include <sys/resource.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "prep/analytic_samples.h"
+#include "surfelwave/geodesic.h"
+#include "surfelwave/io.h"
+#include "surfelwave/prep.h"
+#include "util/random.h"
+
+namespace sw = surfelwave;
+
+namespace {
+
+const std::string kData = SURFELWAVE_SHARED_DATA;
+
+template <class F>
+double medianMs(int repeats, F&& f) {
+  std::vector<double> ms;
+  for (int r = 0; r < repeats; ++r) {
+    const auto t0 = std::chrono::steady_clock::now();
+    f();
+    ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+  }
+  std::sort(ms.begin(), ms.end());
+  return ms[ms.size() / 2];
+}
+
+double peakRssMb() {
+  rusage usage{};
+  getrusage(RUSAGE_SELF, &usage);
+  return usage.ru_maxrss / 1024.0;
+}
+
+// RMS over (source, target ≠ source) pairs of (estimate − exact) / exact, 20 sources.
+template <class Solve>
+double rmsRelativeError(const sw::SurfelSet& s, sw::AnalyticShape shape, Solve&& solve) {
+  double sum = 0.0;
+  std::size_t count = 0;
+  for (int k = 0; k < 20; ++k) {
+    const uint32_t source = static_cast<uint32_t>(sw::uniformAt(0x5eed, k) * static_cast<double>(s.size()));
+    std::span<const double> d = solve(source);
+    for (std::size_t j = 0; j < s.size(); ++j) {
+      const double exact = sw::analyticGeodesic(shape, s.position[source], s.position[j]);
+      if (exact <= 1e-12) continue;
+      const double e = (d[j] - exact) / exact;
+      sum += e * e;
+      ++count;
+    }
+  }
+  return std::sqrt(sum / static_cast<double>(count));
+}
+
+void tableOne() {
+  std::printf("\n## Table 1: RMS of relative geodesic errors (20 sources, all other surfels)\n\n");
+  std::printf("| shape | sampling | surfels | edges | graph (ours) | refined (ours) | paper (graph) |\n");
+  std::printf("|---|---|---|---|---|---|---|\n");
+  const double paper[] = {0.0584, 0.0148, 0.0593};
+  for (sw::AnalyticShape shape : {sw::AnalyticShape::kPlane, sw::AnalyticShape::kSphere, sw::AnalyticShape::kCylinder}) {
+    for (sw::Sampling sampling : {sw::Sampling::kRegular, sw::Sampling::kRandom}) {
+      const sw::SurfelSet s = sw::analyticSurfels(shape, sampling);
+      sw::SurfelGraphReport report;
+      sw::Result<sw::SurfelGraph> graph = sw::buildSurfelGraph(s, {}, &report);
+      if (!graph.ok()) {
+        std::printf("| %s | graph failed: %s |\n", sw::analyticShapeName(shape), graph.status().toString().c_str());
+        continue;
+      }
+      sw::DijkstraSolver dijkstra(*graph);
+      sw::RefinedGeodesicSolver refined(s, *graph);
+      const double e_graph = rmsRelativeError(s, shape, [&](uint32_t src) { return dijkstra.run(src); });
+      const double e_refined = rmsRelativeError(s, shape, [&](uint32_t src) { return refined.run(src); });
+      std::printf("| %s | %s | %zu | %zu | %.4f | %.4f | %s |\n", sw::analyticShapeName(shape),
+                  sampling == sw::Sampling::kRegular ? "regular" : "random", s.size(), report.edges, e_graph, e_refined,
+                  sampling == sw::Sampling::kRegular ? std::to_string(paper[static_cast<int>(shape)]).substr(0, 6).c_str() : "-");
+    }
+  }
+}
+
+struct Input {
+  std::string name;
+  sw::SurfelSet surfels;
+};
+
+void tableTwo(const std::vector<Input>& inputs) {
+  std::printf("\n## Table 2: graph build, one-source Dijkstra (binary heap vs radix heap), refined run\n\n");
+  std::printf("| input | surfels | edges | components | graph build ms | Dijkstra heap ms | Dijkstra radix ms | refined ms | refined / radix | peak RSS MB |\n");
+  std::printf("|---|---|---|---|---|---|---|---|---|---|\n");
+  for (const Input& in : inputs) {
+    sw::SurfelGraphReport report;
+    sw::Result<sw::SurfelGraph> graph = sw::buildSurfelGraph(in.surfels, {}, &report);
+    const double build_ms = medianMs(3, [&] { graph = sw::buildSurfelGraph(in.surfels, {}, &report); });
+    if (!graph.ok()) {
+      std::printf("| %s | %s |\n", in.name.c_str(), graph.status().toString().c_str());
+      continue;
+    }
+    sw::DijkstraSolver heap(*graph, sw::QueueKind::kBinaryHeap), radix(*graph, sw::QueueKind::kRadixHeap);
+    heap.run(0);
+    radix.run(0);
+    const double heap_ms = medianMs(5, [&] { heap.run(1); });
+    const double radix_ms = medianMs(5, [&] { radix.run(1); });
+    sw::RefinedGeodesicSolver refined(in.surfels, *graph);
+    refined.run(0);
+    const double refined_ms = medianMs(5, [&] { refined.run(1); });
+    std::printf("| %s | %zu | %zu | %zu | %.1f | %.1f | %.1f | %.1f | %.2f | %.0f |\n", in.name.c_str(), in.surfels.size(),
+                report.edges, report.components, build_ms, heap_ms, radix_ms, refined_ms, refined_ms / radix_ms, peakRssMb());
+  }
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  const bool quick = argc > 1 && std::strcmp(argv[1], "--quick") == 0;
+  tableOne();
+  std::vector<Input> inputs;
+  for (const char* model : {"/bunny/stanford-bunny.obj", "/max-planck/maxplanck.ply", "/armadillo/armadillo-libigl.obj",
+                            "/lion/lion.off", "/chameleon/chameleon4k.pts"}) {
+    sw::Result<sw::SurfelSet> s = sw::loadSurfels(kData + model);
+    if (s.ok()) inputs.push_back({std::filesystem::path(model).filename().string(), std::move(*s)});
+  }
+  sw::Result<sw::Mesh> armadillo = sw::readObj(kData + "/armadillo/armadillo-libigl.obj");
+  if (armadillo.ok()) {
+    for (std::size_t count : {std::size_t{134345}, std::size_t{1280000}}) {
+      if (quick && count > 200000) continue;
+      sw::Result<sw::SurfelSet> s = sw::surfelize(*armadillo, {.count = count, .seed = 1});
+      if (s.ok()) inputs.push_back({"armadillo surfelized " + std::to_string(count), std::move(*s)});
+    }
+  }
+  tableTwo(inputs);
+  return 0;
+}

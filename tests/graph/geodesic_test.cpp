@@ -1,0 +1,212 @@
+#include <gtest/gtest.h>
+#include <omp.h>
+
+#include <cmath>
+
+#include "prep/analytic_samples.h"
+#include "surfelwave/geodesic.h"
+#include "util/random.h"
+
+namespace surfelwave {
+namespace {
+
+SurfelSet grid(int nx, int ny, double spacing, double radius) {
+  SurfelSet s;
+  for (int y = 0; y < ny; ++y)
+    for (int x = 0; x < nx; ++x) {
+      s.position.emplace_back(x * spacing, y * spacing, 0.0);
+      s.normal.emplace_back(0, 0, 1);
+      s.radius.push_back(radius);
+    }
+  return s;
+}
+
+double rms(const SurfelSet& s, AnalyticShape shape, const std::function<std::span<const double>(uint32_t)>& solve) {
+  double sum = 0;
+  std::size_t count = 0;
+  for (int k = 0; k < 5; ++k) {
+    const uint32_t source = static_cast<uint32_t>(uniformAt(77, k) * static_cast<double>(s.size()));
+    std::span<const double> d = solve(source);
+    for (std::size_t j = 0; j < s.size(); ++j) {
+      const double exact = analyticGeodesic(shape, s.position[source], s.position[j]);
+      if (exact <= 1e-12) continue;
+      sum += std::pow((d[j] - exact) / exact, 2);
+      ++count;
+    }
+  }
+  return std::sqrt(sum / static_cast<double>(count));
+}
+
+TEST(SurfelGraph, GridEdgesFollowTheSpheresOfInfluence) {
+  // Spacing 1: radius 0.5 joins the 4-neighbours only (12 edges on 3×3); radius 0.75 adds the
+  // diagonals (√2 ≤ 1.5), 20 edges; every weight is the Euclidean length.
+  SurfelGraphReport report;
+  Result<SurfelGraph> four = buildSurfelGraph(grid(3, 3, 1.0, 0.5), {}, &report);
+  ASSERT_TRUE(four.ok());
+  EXPECT_EQ(four->edgeCount(), 12u);
+  EXPECT_EQ(report.components, 1u);
+  Result<SurfelGraph> eight = buildSurfelGraph(grid(3, 3, 1.0, 0.75));
+  ASSERT_TRUE(eight.ok());
+  EXPECT_EQ(eight->edgeCount(), 20u);
+  for (uint32_t i = 0; i < 9; ++i)
+    for (uint32_t k = eight->offsets[i]; k < eight->offsets[i + 1]; ++k) {
+      const uint32_t j = eight->targets[k];
+      const double expected = std::hypot(double(i % 3) - double(j % 3), double(i / 3) - double(j / 3));
+      EXPECT_DOUBLE_EQ(eight->weights[k], expected);
+      if (k > eight->offsets[i]) EXPECT_LT(eight->targets[k - 1], j);  // rows sorted
+    }
+}
+
+TEST(SurfelGraph, OppositeNormalsArePrunedAcrossAThinSheet) {
+  SurfelSet top = grid(4, 4, 1.0, 0.75), bottom = grid(4, 4, 1.0, 0.75);
+  SurfelSet both = top;
+  for (std::size_t i = 0; i < bottom.size(); ++i) {
+    both.position.push_back(bottom.position[i] + Eigen::Vector3d(0, 0, 0.1));
+    both.normal.emplace_back(0, 0, -1);
+    both.radius.push_back(0.75);
+  }
+  SurfelGraphReport report;
+  SurfelGraphOptions options;
+  options.components = ComponentPolicy::kError;
+  Result<SurfelGraph> g = buildSurfelGraph(both, options, &report);
+  ASSERT_FALSE(g.ok());
+  EXPECT_EQ(g.status().code(), ErrorCode::kDisconnected);
+  EXPECT_NE(g.status().message().find("2 pieces"), std::string::npos) << g.status().message();
+}
+
+TEST(SurfelGraph, TwoPiecesAreReportedAndBridged) {
+  SurfelSet a = grid(5, 5, 1.0, 0.5);
+  SurfelSet b = grid(3, 3, 1.0, 0.5);
+  for (std::size_t i = 0; i < b.size(); ++i) {
+    a.position.push_back(b.position[i] + Eigen::Vector3d(10, 0, 0));
+    a.normal.push_back(b.normal[i]);
+    a.radius.push_back(0.5);
+  }
+  SurfelGraphReport report;
+  Result<SurfelGraph> g = buildSurfelGraph(a, {}, &report);
+  ASSERT_TRUE(g.ok());
+  EXPECT_EQ(report.components, 2u);
+  EXPECT_EQ(report.component_sizes, (std::vector<std::size_t>{25, 9}));
+  EXPECT_EQ(report.bridges, 1u);
+  std::size_t count = 0;
+  componentLabels(*g, &count);
+  EXPECT_EQ(count, 1u);
+  // The bridge is the shortest segment between the pieces: (4, y) to (10, y), length 6.
+  DijkstraSolver solver(*g);
+  std::span<const double> d = solver.run(4);  // (4, 0)
+  EXPECT_DOUBLE_EQ(d[25], 6.0);               // (10, 0)
+}
+
+TEST(SurfelGraph, SameGraphWhateverTheThreadCount) {
+  const SurfelSet s = analyticSurfels(AnalyticShape::kSphere, Sampling::kRandom, 3);
+  omp_set_num_threads(1);
+  Result<SurfelGraph> one = buildSurfelGraph(s);
+  omp_set_num_threads(2);
+  Result<SurfelGraph> two = buildSurfelGraph(s);
+  ASSERT_TRUE(one.ok() && two.ok());
+  EXPECT_EQ(one->offsets, two->offsets);
+  EXPECT_EQ(one->targets, two->targets);
+  EXPECT_EQ(one->weights, two->weights);
+}
+
+TEST(SurfelGraph, RefusesSurfelsWithoutRadii) {
+  SurfelSet s = grid(2, 2, 1.0, 1.0);
+  s.radius.clear();
+  Result<SurfelGraph> g = buildSurfelGraph(s);
+  ASSERT_FALSE(g.ok());
+  EXPECT_EQ(g.status().code(), ErrorCode::kMissingProperty);
+}
+
+TEST(Dijkstra, HeapAndRadixHeapAgreeAndPathsAreChainsOfEdges) {
+  const SurfelSet s = analyticSurfels(AnalyticShape::kCylinder, Sampling::kRandom, 5);
+  Result<SurfelGraph> g = buildSurfelGraph(s);
+  ASSERT_TRUE(g.ok());
+  DijkstraSolver heap(*g, QueueKind::kBinaryHeap), radix(*g, QueueKind::kRadixHeap);
+  for (uint32_t source : {0u, 17u, 4000u}) {
+    std::span<const double> a = heap.run(source);
+    std::span<const double> b = radix.run(source);
+    for (std::size_t i = 0; i < s.size(); ++i) ASSERT_EQ(a[i], b[i]) << i;
+    for (uint32_t target : {1u, 2500u, 5001u}) {
+      const std::vector<uint32_t> path = radix.pathTo(target);
+      ASSERT_GE(path.size(), 2u);
+      EXPECT_EQ(path.front(), source);
+      EXPECT_EQ(path.back(), target);
+      double length = 0;
+      for (std::size_t k = 1; k < path.size(); ++k) {
+        bool edge = false;
+        for (uint32_t e = g->offsets[path[k - 1]]; e < g->offsets[path[k - 1] + 1]; ++e)
+          if (g->targets[e] == path[k]) {
+            length += g->weights[e];
+            edge = true;
+          }
+        ASSERT_TRUE(edge) << "consecutive path vertices must share a graph edge";
+      }
+      EXPECT_DOUBLE_EQ(length, b[target]);
+    }
+  }
+}
+
+TEST(Dijkstra, ParallelRowsEqualSerialRunsBitForBit) {
+  const SurfelSet s = analyticSurfels(AnalyticShape::kSphere, Sampling::kRandom, 9);
+  Result<SurfelGraph> g = buildSurfelGraph(s);
+  ASSERT_TRUE(g.ok());
+  const std::vector<uint32_t> sources = {3, 99, 1000, 2047, 4000, 12};
+  omp_set_num_threads(2);
+  const std::vector<float> rows = distanceRows(*g, sources);
+  DijkstraSolver serial(*g);
+  for (std::size_t r = 0; r < sources.size(); ++r) {
+    std::span<const double> d = serial.run(sources[r]);
+    for (std::size_t i = 0; i < s.size(); ++i) ASSERT_EQ(rows[r * s.size() + i], static_cast<float>(d[i]));
+  }
+}
+
+TEST(Geodesic, GraphBeatsThePapersTableOneAndRefinedIsBelowOnePercent) {
+  const double paper[] = {0.0584, 0.0148, 0.0593};
+  for (AnalyticShape shape : {AnalyticShape::kPlane, AnalyticShape::kSphere, AnalyticShape::kCylinder}) {
+    for (Sampling sampling : {Sampling::kRegular, Sampling::kRandom}) {
+      const SurfelSet s = analyticSurfels(shape, sampling);
+      Result<SurfelGraph> g = buildSurfelGraph(s);
+      ASSERT_TRUE(g.ok());
+      DijkstraSolver graph(*g);
+      RefinedGeodesicSolver refined(s, *g);
+      const double e_graph = rms(s, shape, [&](uint32_t src) { return graph.run(src); });
+      const double e_refined = rms(s, shape, [&](uint32_t src) { return refined.run(src); });
+      EXPECT_LT(e_graph, paper[static_cast<int>(shape)]) << analyticShapeName(shape);
+      EXPECT_LT(e_refined, 0.01) << analyticShapeName(shape);
+      EXPECT_LT(e_refined, 0.5 * e_graph) << analyticShapeName(shape);
+      if (shape == AnalyticShape::kPlane && sampling == Sampling::kRegular) EXPECT_LT(e_refined, 1e-6);
+    }
+  }
+}
+
+TEST(Geodesic, RefinedDistancesNeverGoBelowTheStraightLine) {
+  const SurfelSet s = analyticSurfels(AnalyticShape::kPlane, Sampling::kRandom, 4);
+  Result<SurfelGraph> g = buildSurfelGraph(s);
+  ASSERT_TRUE(g.ok());
+  RefinedGeodesicSolver refined(s, *g);
+  std::span<const double> d = refined.run(100);
+  for (std::size_t j = 0; j < s.size(); ++j) EXPECT_GE(d[j], (s.position[j] - s.position[100]).norm() * (1 - 1e-12));
+}
+
+TEST(Geodesic, StraightenedPathOnTheSphereIsCloseToTheGreatCircle) {
+  const SurfelSet s = analyticSurfels(AnalyticShape::kSphere, Sampling::kRegular);
+  Result<SurfelGraph> g = buildSurfelGraph(s);
+  ASSERT_TRUE(g.ok());
+  const uint32_t a = 0, b = 1;  // (1,0,0) and (-1,0,0): antipodal, exact length π
+  const uint32_t c = 4;         // (0,0,1): a quarter circle from a
+  for (uint32_t target : {b, c}) {
+    Result<SurfacePath> plain = shortestPath(s, *g, a, target, false);
+    Result<SurfacePath> refined = shortestPath(s, *g, a, target, true);
+    ASSERT_TRUE(plain.ok() && refined.ok());
+    DijkstraSolver solver(*g);
+    EXPECT_NEAR(plain->length, solver.run(a)[target], 1e-12);
+    const double exact = analyticGeodesic(AnalyticShape::kSphere, s.position[a], s.position[target]);
+    EXPECT_LE(refined->length, plain->length);
+    EXPECT_NEAR(refined->length, exact, 0.01 * exact);
+    // Tangent-plane projection sits O(h²/R) inside a curved surface: here h ≈ 0.05.
+    for (const auto& p : refined->points) EXPECT_NEAR(p.norm(), 1.0, 3e-3);
+  }
+}
+
+}  // namespace
+}  // namespace surfelwave
