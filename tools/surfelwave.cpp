@@ -1,10 +1,354 @@
 // The surfelwave command line: the only code that parses argv, prints, or exits.
+// Exit codes: 0 success, 1 the work failed (the message names the cause), 2 bad usage.
 #include <CLI/CLI.hpp>
+#include <algorithm>
+#include <chrono>
 #include <cstdio>
+#include <filesystem>
+#include <string>
+
+#include "json.h"
+#include "surfelwave/generate.h"
+#include "surfelwave/geodesic.h"
+#include "surfelwave/io.h"
+#include "surfelwave/prep.h"
+
+namespace sw = surfelwave;
+using surfelwave::cli::JsonObject;
+
+namespace {
+
+constexpr int kExitFailure = 1;
+constexpr int kExitUsage = 2;
+
+int fail(const sw::Status& status) {
+  std::fprintf(stderr, "surfelwave: %s\n", status.toString().c_str());
+  return kExitFailure;
+}
+
+double millisecondsSince(std::chrono::steady_clock::time_point start) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+}
+
+struct OutputOptions {
+  bool ascii = false;
+  bool big_endian = false;
+  bool double_precision = false;
+  bool json = false;
+
+  void addTo(CLI::App* command) {
+    command->add_flag("--ascii", ascii, "Write ASCII PLY (default: binary little-endian)");
+    command->add_flag("--big-endian", big_endian, "Write binary big-endian PLY");
+    command->add_flag("--double", double_precision, "Write positions as double (default: double only when float would lose bits)");
+    command->add_flag("--json", json, "Print a JSON report on stdout");
+  }
+  sw::PlyWriteOptions ply() const {
+    sw::PlyWriteOptions options;
+    options.encoding = ascii ? sw::PlyEncoding::kAscii
+                             : (big_endian ? sw::PlyEncoding::kBinaryBigEndian : sw::PlyEncoding::kBinaryLittleEndian);
+    if (double_precision) options.precision = sw::PositionPrecision::kDouble;
+    return options;
+  }
+};
+
+sw::Status checkPlyOutput(const std::string& path) {
+  const std::string ext = std::filesystem::path(path).extension().string();
+  if (ext != ".ply" && ext != ".PLY")
+    return sw::Status(sw::ErrorCode::kInvalidArgument, path + ": output must be a .ply file");
+  return sw::Status();
+}
+
+std::vector<std::string> attributeNames(const sw::SurfelSet& s) {
+  std::vector<std::string> names = {"position"};
+  if (s.hasNormals()) names.push_back("normal");
+  if (s.hasColors()) names.push_back("color");
+  if (s.hasRadii()) names.push_back("radius");
+  for (const sw::ExtraProperty& p : s.extra) names.push_back(p.name);
+  return names;
+}
+
+std::string joined(const std::vector<std::string>& items) {
+  std::string s;
+  for (const std::string& item : items) s += (s.empty() ? "" : " ") + item;
+  return s.empty() ? "-" : s;
+}
+
+JsonObject reportJson(const sw::ReadReport& report) {
+  JsonObject j;
+  j.add("format", report.format)
+      .add("vertex_records", report.vertex_records)
+      .add("triangles", report.triangles)
+      .add("unreferenced_dropped", report.unreferenced_dropped)
+      .add("ignored_properties", report.ignored_properties)
+      .add("warnings", report.warnings);
+  return j;
+}
+
+void printWarnings(const sw::ReadReport& report) {
+  for (const std::string& w : report.warnings) std::fprintf(stderr, "surfelwave: warning: %s\n", w.c_str());
+}
+
+// Reads a mesh and, when given, replaces its texture by `texture_path`.
+sw::Result<sw::Mesh> readMeshWithTexture(const std::string& path, const std::string& texture_path,
+                                         sw::ReadReport& report) {
+  sw::Result<sw::Mesh> mesh = sw::readMesh(path, &report);
+  if (!mesh.ok() || texture_path.empty()) return mesh;
+  sw::Result<sw::Image> texture = sw::readPng(texture_path);
+  if (!texture.ok()) return texture.status();
+  if (mesh->corner_uv.empty())
+    return sw::Status(sw::ErrorCode::kInvalidArgument, path + ": --texture given but the mesh has no texture coordinates");
+  mesh->texture = std::move(*texture);
+  mesh->texture_path = texture_path;
+  return mesh;
+}
+
+int runInfo(const std::string& path, const std::string& texture_path, bool json) {
+  const auto start = std::chrono::steady_clock::now();
+  sw::ReadReport report;
+  sw::Result<sw::Mesh> mesh = readMeshWithTexture(path, texture_path, report);
+  if (!mesh.ok()) return fail(mesh.status());
+  sw::Result<sw::SurfelSet> surfels = sw::meshToSurfels(*mesh, &report);
+  if (!surfels.ok()) return fail(surfels.status());
+  if (sw::Status s = sw::completeAttributes(*surfels, &report); !s.ok()) return fail(s);
+  const sw::BoundingBox box = sw::boundingBox(surfels->position);
+  const double spacing = sw::medianSpacing(*surfels);
+  printWarnings(report);
+  if (json) {
+    JsonObject j;
+    j.add("file", path)
+        .add("surfels", surfels->size())
+        .add("attributes", attributeNames(*surfels))
+        .add("estimated", report.estimated)
+        .add("bbox_min", std::vector<double>{box.min.x(), box.min.y(), box.min.z()})
+        .add("bbox_max", std::vector<double>{box.max.x(), box.max.y(), box.max.z()})
+        .add("d_bb", box.diagonal())
+        .add("spacing_median", spacing)
+        .add("read", reportJson(report))
+        .add("ms", millisecondsSince(start));
+    std::printf("%s\n", j.str().c_str());
+    return 0;
+  }
+  std::printf("file            %s (%s)\n", path.c_str(), report.format.c_str());
+  std::printf("surfels         %zu", surfels->size());
+  if (report.unreferenced_dropped) std::printf("  (%zu unreferenced vertices dropped)", report.unreferenced_dropped);
+  std::printf("\n");
+  if (report.triangles) std::printf("triangles       %zu\n", report.triangles);
+  std::printf("attributes      %s\n", joined(attributeNames(*surfels)).c_str());
+  std::printf("estimated       %s\n", joined(report.estimated).c_str());
+  if (!report.ignored_properties.empty()) std::printf("ignored         %s\n", joined(report.ignored_properties).c_str());
+  std::printf("bbox min        %.9g %.9g %.9g\n", box.min.x(), box.min.y(), box.min.z());
+  std::printf("bbox max        %.9g %.9g %.9g\n", box.max.x(), box.max.y(), box.max.z());
+  std::printf("d_bb            %.9g\n", box.diagonal());
+  std::printf("spacing median  %.9g  (%.4g d_bb)\n", spacing, box.diagonal() > 0 ? spacing / box.diagonal() : 0.0);
+  return 0;
+}
+
+int writeAndReport(const std::string& out, const sw::SurfelSet& surfels, const OutputOptions& output,
+                   JsonObject j, std::chrono::steady_clock::time_point start) {
+  if (sw::Status s = sw::writePly(out, surfels, output.ply()); !s.ok()) return fail(s);
+  const double ms = millisecondsSince(start);
+  if (output.json) {
+    j.add("out", out).add("surfels", surfels.size()).add("attributes", attributeNames(surfels)).add("ms", ms);
+    std::printf("%s\n", j.str().c_str());
+  } else {
+    std::fprintf(stderr, "surfelwave: wrote %zu surfels (%s) to %s in %.0f ms\n", surfels.size(),
+                 joined(attributeNames(surfels)).c_str(), out.c_str(), ms);
+  }
+  return 0;
+}
+
+int runGenerate(const std::string& shape, const std::string& out, std::size_t count, uint64_t seed, int resolution,
+                const OutputOptions& output) {
+  const auto start = std::chrono::steady_clock::now();
+  if (sw::Status s = checkPlyOutput(out); !s.ok()) return fail(s);
+  sw::Result<sw::Mesh> mesh = sw::generateMesh(shape, resolution);
+  if (!mesh.ok()) return fail(mesh.status());
+  sw::Result<sw::SurfelSet> surfels = sw::surfelize(*mesh, {.count = count, .seed = seed});
+  if (!surfels.ok()) return fail(surfels.status());
+  JsonObject j;
+  j.add("shape", shape).add("seed", static_cast<double>(seed));
+  return writeAndReport(out, *surfels, output, j, start);
+}
+
+int runSurfelize(const std::string& in, const std::string& out, std::size_t count, uint64_t seed,
+                 const std::string& texture_path, const OutputOptions& output) {
+  const auto start = std::chrono::steady_clock::now();
+  if (sw::Status s = checkPlyOutput(out); !s.ok()) return fail(s);
+  sw::ReadReport report;
+  sw::Result<sw::Mesh> mesh = readMeshWithTexture(in, texture_path, report);
+  if (!mesh.ok()) return fail(mesh.status());
+  printWarnings(report);
+  if (!mesh->hasFaces())
+    return fail(sw::Status(sw::ErrorCode::kInvalidArgument, in + ": surfelize needs a mesh, but the file has no faces"));
+  if (!output.json)
+    std::fprintf(stderr, "surfelwave: sampling %zu surfels on %zu triangles%s\n", count, mesh->triangles.size(),
+                 mesh->hasTexture() ? " with texture" : "");
+  sw::Result<sw::SurfelSet> surfels = sw::surfelize(*mesh, {.count = count, .seed = seed});
+  if (!surfels.ok()) return fail(surfels.status());
+  JsonObject j;
+  j.add("in", in).add("textured", mesh->hasTexture()).add("read", reportJson(report));
+  return writeAndReport(out, *surfels, output, j, start);
+}
+
+int runConvert(const std::string& in, const std::string& out, const std::string& texture_path,
+               const OutputOptions& output) {
+  const auto start = std::chrono::steady_clock::now();
+  if (sw::Status s = checkPlyOutput(out); !s.ok()) return fail(s);
+  sw::ReadReport report;
+  sw::Result<sw::Mesh> mesh = readMeshWithTexture(in, texture_path, report);
+  if (!mesh.ok()) return fail(mesh.status());
+  sw::Result<sw::SurfelSet> surfels = sw::meshToSurfels(*mesh, &report);
+  if (!surfels.ok()) return fail(surfels.status());
+  if (sw::Status s = sw::completeAttributes(*surfels, &report); !s.ok()) return fail(s);
+  printWarnings(report);
+  JsonObject j;
+  j.add("in", in).add("estimated", report.estimated).add("read", reportJson(report));
+  return writeAndReport(out, *surfels, output, j, start);
+}
+
+struct GeodesicArgs {
+  std::string in, out, path_out;
+  int64_t source = 0, target = -1;
+  bool refine = false, strict = false, json = false;
+  double radius_scale = 1.0, max_angle = 95.0;
+};
+
+int runGeodesic(const GeodesicArgs& a, const OutputOptions& output) {
+  const auto start = std::chrono::steady_clock::now();
+  if (sw::Status s = checkPlyOutput(a.out); !s.ok()) return fail(s);
+  if (!a.path_out.empty())
+    if (sw::Status s = checkPlyOutput(a.path_out); !s.ok()) return fail(s);
+  if (!a.path_out.empty() && a.target < 0)
+    return fail(sw::Status(sw::ErrorCode::kInvalidArgument, "--path needs --target"));
+  sw::ReadReport report;
+  sw::Result<sw::SurfelSet> surfels = sw::loadSurfels(a.in, &report);
+  if (!surfels.ok()) return fail(surfels.status());
+  printWarnings(report);
+  const auto n = static_cast<int64_t>(surfels->size());
+  if (a.source < 0 || a.source >= n || a.target >= n)
+    return fail(sw::Status(sw::ErrorCode::kInvalidArgument, "surfel index out of range: the file has " +
+                                                                std::to_string(n) + " surfels (0.." + std::to_string(n - 1) + ")"));
+  sw::SurfelGraphOptions graph_options;
+  graph_options.radius_scale = a.radius_scale;
+  graph_options.max_normal_angle_deg = a.max_angle;
+  graph_options.components = a.strict ? sw::ComponentPolicy::kError : sw::ComponentPolicy::kBridge;
+  sw::SurfelGraphReport graph_report;
+  sw::Result<sw::SurfelGraph> graph = sw::buildSurfelGraph(*surfels, graph_options, &graph_report);
+  if (!graph.ok()) return fail(graph.status());
+  if (graph_report.components > 1)
+    std::fprintf(stderr, "surfelwave: warning: the surfel graph has %zu components (largest %zu surfels); joined by %zu bridges\n",
+                 graph_report.components, graph_report.component_sizes[0], graph_report.bridges);
+
+  const auto source = static_cast<uint32_t>(a.source);
+  std::vector<double> distances;
+  if (a.refine) {
+    sw::RefinedGeodesicSolver solver(*surfels, *graph);
+    std::span<const double> d = solver.run(source);
+    distances.assign(d.begin(), d.end());
+  } else {
+    sw::DijkstraSolver solver(*graph);
+    std::span<const double> d = solver.run(source);
+    distances.assign(d.begin(), d.end());
+  }
+  const double max = *std::max_element(distances.begin(), distances.end());
+  surfels->setExtra({"geodesic", sw::ScalarType::kFloat32, distances});
+
+  JsonObject j;
+  j.add("source", static_cast<std::size_t>(a.source))
+      .add("max", max)
+      .add("components", graph_report.components)
+      .add("bridges", graph_report.bridges)
+      .add("edges", graph_report.edges)
+      .add("refined", a.refine)
+      .add("graph_ms", graph_report.ms);
+  if (a.target >= 0) {
+    const auto target = static_cast<uint32_t>(a.target);
+    j.add("target", static_cast<std::size_t>(a.target)).add("distance", distances[target]);
+    sw::Result<sw::SurfacePath> path = sw::shortestPath(*surfels, *graph, source, target, a.refine);
+    if (!path.ok()) return fail(path.status());
+    j.add("path_length", path->length).add("path_points", path->points.size());
+    if (!a.path_out.empty()) {
+      sw::SurfelSet points;
+      points.position = path->points;
+      if (sw::Status s = sw::writePly(a.path_out, points, output.ply()); !s.ok()) return fail(s);
+    }
+  }
+  if (sw::Status s = sw::writePly(a.out, *surfels, output.ply()); !s.ok()) return fail(s);
+  j.add("ms", millisecondsSince(start));
+  if (a.json || output.json) {
+    std::printf("%s\n", j.str().c_str());
+  } else {
+    std::fprintf(stderr, "surfelwave: geodesics from surfel %lld: max %.6g, %zu edges, %zu component(s), %.0f ms\n",
+                 static_cast<long long>(a.source), max, graph_report.edges, graph_report.components, millisecondsSince(start));
+  }
+  return 0;
+}
+
+}  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"surfelwave: compress textured surfel sets"};
+  CLI::App app{"surfelwave: compression of textured surfaces given as surfel sets"};
   app.require_subcommand(1);
-  CLI11_PARSE(app, argc, argv);
-  return 0;
+  app.set_version_flag("--version", "surfelwave 0.1.0");
+
+  std::string in, out, texture, shape;
+  std::size_t count = 0;
+  uint64_t seed = 1;
+  int resolution = 160;
+  bool json = false;
+  OutputOptions output;
+
+  CLI::App* info = app.add_subcommand("info", "Describe a surfel set or mesh (PLY, OBJ, OFF, PTS)");
+  info->add_option("file", in, "Input file")->required();
+  info->add_option("--texture", texture, "PNG texture for a mesh with texture coordinates");
+  info->add_flag("--json", json, "Print JSON on stdout");
+
+  CLI::App* generate = app.add_subcommand("generate", "Write a generated test surface as surfels");
+  generate->add_option("shape", shape, "sphere | ellipsoid | blob | torus | two-spheres")->required();
+  generate->add_option("out", out, "Output .ply")->required();
+  generate->add_option("--count", count, "Number of surfels")->default_val(20000)->check(CLI::Range(1, 100000000));
+  generate->add_option("--seed", seed, "Random seed")->default_val(1);
+  generate->add_option("--resolution", resolution, "Latitude rings of the underlying mesh")->default_val(160);
+  output.addTo(generate);
+
+  CLI::App* surfelize = app.add_subcommand("surfelize", "Sample a mesh uniformly by area into surfels (blue noise)");
+  surfelize->add_option("mesh", in, "Input mesh (OBJ, OFF, PLY with faces)")->required();
+  surfelize->add_option("out", out, "Output .ply")->required();
+  surfelize->add_option("--count", count, "Number of surfels")->required()->check(CLI::Range(1, 100000000));
+  surfelize->add_option("--seed", seed, "Random seed")->default_val(1);
+  surfelize->add_option("--texture", texture, "PNG texture (overrides the OBJ material's map_Kd)");
+  output.addTo(surfelize);
+
+  CLI::App* convert = app.add_subcommand("convert", "Read any supported file and write it as a surfel PLY");
+  convert->add_option("in", in, "Input file")->required();
+  convert->add_option("out", out, "Output .ply")->required();
+  convert->add_option("--texture", texture, "PNG texture for a mesh with texture coordinates");
+  output.addTo(convert);
+
+  GeodesicArgs geo;
+  CLI::App* geodesic = app.add_subcommand("geodesic", "Geodesic distances from one surfel (surfel graph + Dijkstra)");
+  geodesic->add_option("in", geo.in, "Input surfels or mesh")->required();
+  geodesic->add_option("--source", geo.source, "Source surfel index")->required();
+  geodesic->add_option("--out", geo.out, "Output .ply: the surfels with a float property 'geodesic'")->required();
+  geodesic->add_option("--target", geo.target, "Target surfel index (prints its distance and path length)");
+  geodesic->add_option("--path", geo.path_out, "Output .ply: the path's points in order (needs --target)");
+  geodesic->add_flag("--refine", geo.refine, "Refined geodesics (removes most of the graph's zig-zag error)");
+  geodesic->add_option("--radius-scale", geo.radius_scale, "Sphere of influence = scale x surfel radius")->default_val(1.0);
+  geodesic->add_option("--max-angle", geo.max_angle, "Largest angle between joined surfels' normals, degrees")->default_val(95.0);
+  geodesic->add_flag("--strict", geo.strict, "Fail on a disconnected graph instead of bridging it");
+  output.addTo(geodesic);
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int code = app.exit(e);
+    return code == 0 ? 0 : kExitUsage;
+  }
+
+  if (info->parsed()) return runInfo(in, texture, json);
+  if (generate->parsed()) return runGenerate(shape, out, count, seed, resolution, output);
+  if (surfelize->parsed()) return runSurfelize(in, out, count, seed, texture, output);
+  if (convert->parsed()) return runConvert(in, out, texture, output);
+  if (geodesic->parsed()) return runGeodesic(geo, output);
+  return kExitUsage;
 }
