@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <array>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -36,7 +37,9 @@ fs::path scratch() {
 }
 
 CliRun run(const std::string& args) {
-  const fs::path out = scratch() / "stdout.txt", err = scratch() / "stderr.txt";
+  // ctest runs tests as parallel processes: each test gets its own capture files.
+  const std::string test = ::testing::UnitTest::GetInstance()->current_test_info()->name();
+  const fs::path out = scratch() / (test + ".stdout"), err = scratch() / (test + ".stderr");
   const std::string command = std::string(SURFELWAVE_CLI) + " " + args + " >" + out.string() + " 2>" + err.string();
   const int status = std::system(command.c_str());
   return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, slurp(out), slurp(err)};
@@ -128,6 +131,48 @@ TEST(Cli, ConvertKeepsEveryValueAcrossEncodings) {
   ASSERT_EQ(run("convert " + a.string() + " " + b.string() + " --big-endian").exit_code, 0);
   ASSERT_EQ(run("convert " + b.string() + " " + c.string() + " --ascii").exit_code, 0);
   EXPECT_EQ(slurp(a), slurp(c));
+}
+
+TEST(Cli, GeodesicWritesDistancesAndAPath) {
+  const fs::path in = scratch() / "geo-sphere.ply", out = scratch() / "geo.ply", path = scratch() / "geo-path.ply";
+  ASSERT_EQ(run("generate sphere " + in.string() + " --count 3000 --seed 4").exit_code, 0);
+  CliRun r = run("geodesic " + in.string() + " --source 0 --target 1500 --out " + out.string() + " --path " +
+                 path.string() + " --refine --json");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  for (const char* key : {"\"source\": 0", "\"max\"", "\"components\": 1", "\"edges\"", "\"ms\"", "\"path_length\""})
+    EXPECT_NE(r.out.find(key), std::string::npos) << key << " in " << r.out;
+  Result<Mesh> surfels = readPly(out.string());
+  Result<Mesh> points = readPly(path.string());
+  ASSERT_TRUE(surfels.ok() && points.ok());
+  const ExtraProperty* geodesic = surfels->vertices.findExtra("geodesic");
+  ASSERT_NE(geodesic, nullptr);
+  EXPECT_EQ(geodesic->type, ScalarType::kFloat32);
+  const auto& p = surfels->vertices.position;
+  for (std::size_t j = 0; j < p.size(); j += 97) {
+    const double exact = std::atan2(p[0].cross(p[j]).norm(), p[0].dot(p[j]));  // unit sphere, up to meshing
+    EXPECT_NEAR(geodesic->values[j], exact, 0.01 + 0.01 * exact) << j;
+  }
+  EXPECT_DOUBLE_EQ(geodesic->values[0], 0.0);
+  ASSERT_GE(points->vertices.size(), 2u);
+  EXPECT_LT((points->vertices.position.front() - p[0]).norm(), 1e-6);
+  EXPECT_LT((points->vertices.position.back() - p[1500]).norm(), 1e-6);
+}
+
+TEST(Cli, GeodesicExplainsATwoPieceInputAndStrictRefusesIt) {
+  const fs::path in = scratch() / "two.ply", out = scratch() / "two-geo.ply";
+  ASSERT_EQ(run("generate two-spheres " + in.string() + " --count 2000").exit_code, 0);
+  CliRun bridged = run("geodesic " + in.string() + " --source 0 --out " + out.string() + " --json");
+  ASSERT_EQ(bridged.exit_code, 0) << bridged.err;
+  EXPECT_NE(bridged.out.find("\"components\": 2"), std::string::npos) << bridged.out;
+  EXPECT_NE(bridged.err.find("2 components"), std::string::npos) << bridged.err;
+  fs::remove(out);
+  CliRun strict = run("geodesic " + in.string() + " --source 0 --out " + out.string() + " --strict");
+  EXPECT_EQ(strict.exit_code, 1);
+  EXPECT_NE(strict.err.find("fall apart into 2 pieces"), std::string::npos) << strict.err;
+  EXPECT_FALSE(fs::exists(out));
+  CliRun bad = run("geodesic " + in.string() + " --source 999999 --out " + out.string());
+  EXPECT_EQ(bad.exit_code, 1);
+  EXPECT_NE(bad.err.find("out of range"), std::string::npos) << bad.err;
 }
 
 }  // namespace
