@@ -93,8 +93,8 @@ struct Input {
 
 void tableTwo(const std::vector<Input>& inputs) {
   std::printf("\n## Table 2: graph build, one-source Dijkstra (binary heap vs radix heap), refined run\n\n");
-  std::printf("| input | surfels | edges | components | graph build ms | Dijkstra heap ms | Dijkstra radix ms | refined ms | refined / radix | peak RSS MB |\n");
-  std::printf("|---|---|---|---|---|---|---|---|---|---|\n");
+  std::printf("| input | surfels | edges | components | graph build ms | Dijkstra heap ms | Dijkstra radix ms | refined ms | refined / radix | graph MB | peak RSS MB |\n");
+  std::printf("|---|---|---|---|---|---|---|---|---|---|---|\n");
   for (const Input& in : inputs) {
     sw::SurfelGraphReport report;
     sw::Result<sw::SurfelGraph> graph = sw::buildSurfelGraph(in.surfels, {}, &report);
@@ -111,8 +111,10 @@ void tableTwo(const std::vector<Input>& inputs) {
     sw::RefinedGeodesicSolver refined(in.surfels, *graph);
     refined.run(0);
     const double refined_ms = medianMs(5, [&] { refined.run(1); });
-    std::printf("| %s | %zu | %zu | %zu | %.1f | %.1f | %.1f | %.1f | %.2f | %.0f |\n", in.name.c_str(), in.surfels.size(),
-                report.edges, report.components, build_ms, heap_ms, radix_ms, refined_ms, refined_ms / radix_ms, peakRssMb());
+    const double graph_mb = (graph->offsets.size() * 4.0 + graph->targets.size() * 4.0 + graph->weights.size() * 8.0) / 1e6;
+    std::printf("| %s | %zu | %zu | %zu | %.1f | %.1f | %.1f | %.1f | %.2f | %.0f | %.0f |\n", in.name.c_str(),
+                in.surfels.size(), report.edges, report.components, build_ms, heap_ms, radix_ms, refined_ms,
+                refined_ms / radix_ms, graph_mb, peakRssMb());
   }
 }
 

@@ -18,25 +18,34 @@
 namespace surfelwave {
 namespace {
 
-// Distance at v through triangle (a, b, v) from a point source at distances da, db from a, b;
-// +inf when the source's ray to v does not cross the edge ab or the circles do not meet.
-double pointSourceUpdate(const Eigen::Vector3d& a, const Eigen::Vector3d& b, const Eigen::Vector3d& v, double da,
-                         double db) {
+// Triangle (a, b, v) unfolded into the plane: a at the origin, b at (ab, 0), v at (xv, yv), yv > 0.
+struct UnfoldedTriangle {
+  double ab = 0.0, xv = 0.0, yv = 0.0;
+};
+
+UnfoldedTriangle unfold(const Eigen::Vector3d& a, const Eigen::Vector3d& b, const Eigen::Vector3d& v) {
+  UnfoldedTriangle t;
   const double ab2 = (b - a).squaredNorm();
-  if (ab2 <= 0.0) return std::numeric_limits<double>::infinity();
-  const double ab = std::sqrt(ab2);
+  if (ab2 <= 0.0) return t;
+  t.ab = std::sqrt(ab2);
   const double av2 = (v - a).squaredNorm(), bv2 = (v - b).squaredNorm();
-  const double xv = (av2 - bv2 + ab2) / (2.0 * ab);
-  const double yv2 = av2 - xv * xv;
-  if (yv2 <= 1e-12 * ab2) return std::numeric_limits<double>::infinity();
-  const double yv = std::sqrt(yv2);
-  const double xs = (da * da - db * db + ab2) / (2.0 * ab);
+  t.xv = (av2 - bv2 + ab2) / (2.0 * t.ab);
+  const double yv2 = av2 - t.xv * t.xv;
+  t.yv = yv2 > 1e-12 * ab2 ? std::sqrt(yv2) : 0.0;
+  return t;
+}
+
+// Distance at v from a point source at distances da, db from a, b; +inf when the circles do not
+// meet or the source's ray to v does not cross the edge ab.
+double pointSourceUpdate(const UnfoldedTriangle& t, double da, double db) {
+  if (t.yv <= 0.0) return std::numeric_limits<double>::infinity();
+  const double xs = (da * da - db * db + t.ab * t.ab) / (2.0 * t.ab);
   const double ys2 = da * da - xs * xs;
   if (ys2 < 0.0) return std::numeric_limits<double>::infinity();
   const double ys = -std::sqrt(ys2);
-  const double xc = xs + (xv - xs) * (-ys) / (yv - ys);
-  if (xc < 0.0 || xc > ab) return std::numeric_limits<double>::infinity();
-  return std::hypot(xv - xs, yv - ys);
+  const double xc = xs + (t.xv - xs) * (-ys) / (t.yv - ys);
+  if (xc < 0.0 || xc > t.ab) return std::numeric_limits<double>::infinity();
+  return std::hypot(t.xv - xs, t.yv - ys);
 }
 
 void tangentBasis(const Eigen::Vector3d& n, Eigen::Vector3d& e1, Eigen::Vector3d& e2) {
@@ -50,10 +59,10 @@ void tangentBasis(const Eigen::Vector3d& n, Eigen::Vector3d& e1, Eigen::Vector3d
 struct RefinedGeodesicSolver::Impl {
   const SurfelSet* surfels;
   const SurfelGraph* graph;
-  // Fan of v: fan[fan_offsets[v] .. fan_offsets[v+1]) sorted by angle about n_v; fan_closed[k]
-  // says whether entry k and the next one (cyclically) span a triangle with v.
+  // Fan of v: fan[fan_offsets[v] .. fan_offsets[v+1]) sorted by angle about n_v; triangle[k]
+  // is (fan[k], next entry cyclically, v) unfolded, with ab = 0 where the two do not span one.
   std::vector<uint32_t> fan_offsets, fan;
-  std::vector<uint8_t> fan_closed;
+  std::vector<UnfoldedTriangle> triangle;
   // For CSR edge k = (u → w): the position of u in w's fan, or kNotInFan.
   static constexpr uint8_t kNotInFan = 0xFF;
   std::vector<uint8_t> fan_slot;
@@ -67,7 +76,7 @@ struct RefinedGeodesicSolver::Impl {
     for (std::size_t v = 0; v < n; ++v)
       fan_offsets[v + 1] = fan_offsets[v] + std::min<uint32_t>(fan_size, graph->offsets[v + 1] - graph->offsets[v]);
     fan.resize(fan_offsets[n]);
-    fan_closed.assign(fan_offsets[n], 0);
+    triangle.assign(fan_offsets[n], UnfoldedTriangle{});
 #pragma omp parallel
     {
       std::vector<std::pair<double, uint32_t>> by_length, by_angle;
@@ -87,9 +96,11 @@ struct RefinedGeodesicSolver::Impl {
         }
         std::sort(by_angle.begin(), by_angle.end());
         for (std::size_t k = 0; k < m; ++k) {
-          fan[fan_offsets[v] + k] = by_angle[k].second;
-          double gap = (k + 1 < m ? by_angle[k + 1].first : by_angle[0].first + 2.0 * std::numbers::pi) - by_angle[k].first;
-          fan_closed[fan_offsets[v] + k] = m >= 3 && gap < 0.75 * std::numbers::pi;
+          const uint32_t a = by_angle[k].second, b = by_angle[(k + 1) % m].second;
+          fan[fan_offsets[v] + k] = a;
+          const double gap = (k + 1 < m ? by_angle[k + 1].first : by_angle[0].first + 2.0 * std::numbers::pi) - by_angle[k].first;
+          if (m >= 3 && gap < 0.75 * std::numbers::pi)
+            triangle[fan_offsets[v] + k] = unfold(surfels->position[a], surfels->position[b], surfels->position[v]);
         }
       }
     }
@@ -109,13 +120,10 @@ struct RefinedGeodesicSolver::Impl {
   // Best point-source update at v through the fan triangles on either side of u (slot k).
   double throughFan(uint32_t v, uint32_t u, uint32_t k) const {
     const uint32_t begin = fan_offsets[v], m = fan_offsets[v + 1] - begin;
-    const auto& p = surfels->position;
-    double best = std::numeric_limits<double>::infinity();
     const uint32_t next = begin + (k + 1 == m ? 0 : k + 1), prev = begin + (k == 0 ? m - 1 : k - 1);
-    if (fan_closed[begin + k] && done[fan[next]])
-      best = std::min(best, pointSourceUpdate(p[u], p[fan[next]], p[v], dist[u], dist[fan[next]]));
-    if (fan_closed[prev] && done[fan[prev]])
-      best = std::min(best, pointSourceUpdate(p[fan[prev]], p[u], p[v], dist[fan[prev]], dist[u]));
+    double best = std::numeric_limits<double>::infinity();
+    if (done[fan[next]]) best = std::min(best, pointSourceUpdate(triangle[begin + k], dist[u], dist[fan[next]]));
+    if (done[fan[prev]]) best = std::min(best, pointSourceUpdate(triangle[prev], dist[fan[prev]], dist[u]));
     return best;
   }
 };

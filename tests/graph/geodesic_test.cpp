@@ -53,7 +53,9 @@ TEST(SurfelGraph, GridEdgesFollowTheSpheresOfInfluence) {
       const uint32_t j = eight->targets[k];
       const double expected = std::hypot(double(i % 3) - double(j % 3), double(i / 3) - double(j / 3));
       EXPECT_DOUBLE_EQ(eight->weights[k], expected);
-      if (k > eight->offsets[i]) EXPECT_LT(eight->targets[k - 1], j);  // rows sorted
+      if (k > eight->offsets[i]) {
+        EXPECT_LT(eight->targets[k - 1], j);  // rows sorted
+      }
     }
 }
 
@@ -174,7 +176,9 @@ TEST(Geodesic, GraphBeatsThePapersTableOneAndRefinedIsBelowOnePercent) {
       EXPECT_LT(e_graph, paper[static_cast<int>(shape)]) << analyticShapeName(shape);
       EXPECT_LT(e_refined, 0.01) << analyticShapeName(shape);
       EXPECT_LT(e_refined, 0.5 * e_graph) << analyticShapeName(shape);
-      if (shape == AnalyticShape::kPlane && sampling == Sampling::kRegular) EXPECT_LT(e_refined, 1e-6);
+      if (shape == AnalyticShape::kPlane && sampling == Sampling::kRegular) {
+        EXPECT_LT(e_refined, 1e-6);
+      }
     }
   }
 }
