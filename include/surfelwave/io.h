@@ -55,6 +55,12 @@ struct ReadReport {
 // Reads any supported file as a Mesh; a point set gives a Mesh without triangles.
 Result<Mesh> readMesh(const std::string& path, ReadReport* report = nullptr);
 
+// Checks that every index of a mesh names an existing vertex, texture coordinate or normal,
+// that per-triangle arrays have one entry per triangle and that the texture's pixels match its
+// size (kIndexOutOfRange / kInvalidArgument). The readers only produce valid meshes; this is for
+// meshes built by hand.
+Status validateMesh(const Mesh& mesh);
+
 // Individual readers (the format is not sniffed from the extension).
 Result<Mesh> readPly(const std::string& path, ReadReport* report = nullptr);
 Result<Mesh> readPlyFromMemory(const std::string& name, const uint8_t* data, std::size_t size,

@@ -172,30 +172,7 @@ Status checkSurfelizeInput(const Mesh& mesh, const SurfelizeOptions& options) {
     return Status(ErrorCode::kInvalidArgument,
                   "surfelize: count * oversampling exceeds " + std::to_string(kMaxCandidates) + " candidates");
   if (!mesh.hasFaces()) return Status(ErrorCode::kInvalidArgument, "surfelize: the mesh has no triangles");
-  const std::size_t n = mesh.vertices.size();
-  if (!mesh.vertices.consistent())
-    return Status(ErrorCode::kInvalidArgument,
-                  "surfelize: mesh vertex attributes do not all have one entry per vertex");
-  for (std::size_t t = 0; t < mesh.triangles.size(); ++t)
-    for (uint32_t v : mesh.triangles[t])
-      if (v >= n)
-        return Status(ErrorCode::kIndexOutOfRange, "surfelize: triangle " + std::to_string(t) + " names vertex " +
-                                                       std::to_string(v) + " of " + std::to_string(n));
-  if (mesh.hasTexture()) {
-    if (mesh.corner_uv.size() != mesh.triangles.size())
-      return Status(ErrorCode::kInvalidArgument, "surfelize: corner_uv has " + std::to_string(mesh.corner_uv.size()) +
-                                                     " entries for " + std::to_string(mesh.triangles.size()) +
-                                                     " triangles");
-    for (std::size_t t = 0; t < mesh.corner_uv.size(); ++t)
-      for (uint32_t k : mesh.corner_uv[t])
-        if (k >= mesh.uv.size())
-          return Status(ErrorCode::kIndexOutOfRange, "surfelize: triangle " + std::to_string(t) +
-                                                         " names texture coordinate " + std::to_string(k) + " of " +
-                                                         std::to_string(mesh.uv.size()));
-    if (mesh.texture.rgb.size() !=
-        3 * static_cast<std::size_t>(mesh.texture.width) * static_cast<std::size_t>(mesh.texture.height))
-      return Status(ErrorCode::kInvalidArgument, "surfelize: texture pixel array does not match its size");
-  }
+  if (Status s = validateMesh(mesh); !s.ok()) return Status(s.code(), "surfelize: " + s.message());
   return Status();
 }
 
