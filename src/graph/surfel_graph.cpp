@@ -85,6 +85,31 @@ SurfelGraph csrFromEdges(std::size_t n, const std::vector<std::vector<Edge>>& bl
   return g;
 }
 
+// Component labels from the edge blocks by union-find, numbered by lowest member index (the
+// same labels componentLabels gives on the CSR), so the CSR is built once, after any bridging.
+std::vector<uint32_t> componentLabelsOfEdges(std::size_t n, const std::vector<std::vector<Edge>>& blocks,
+                                             std::size_t* count) {
+  std::vector<uint32_t> parent(n);
+  std::iota(parent.begin(), parent.end(), 0u);
+  auto find = [&](uint32_t x) {
+    while (parent[x] != x) x = parent[x] = parent[parent[x]];
+    return x;
+  };
+  for (const auto& edges : blocks)
+    for (const Edge& e : edges) {
+      const uint32_t a = find(e.a), b = find(e.b);
+      if (a != b) parent[std::max(a, b)] = std::min(a, b);
+    }
+  std::vector<uint32_t> labels(n);
+  uint32_t next = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    const uint32_t root = find(static_cast<uint32_t>(i));
+    labels[i] = root == i ? next++ : labels[root];
+  }
+  *count = next;
+  return labels;
+}
+
 // Adds Borůvka bridges until the graph is connected; returns how many were added.
 std::size_t bridgeComponents(const SurfelSet& surfels, const PointKdTree& tree, std::vector<Edge>& edges,
                              std::vector<uint32_t> labels, std::size_t count) {
@@ -221,9 +246,8 @@ Result<SurfelGraph> buildSurfelGraph(const SurfelSet& surfels, const SurfelGraph
       std::sort(mine.begin() + first, mine.end(), [](const Edge& x, const Edge& y) { return x.b < y.b; });
     }
   }
-  SurfelGraph graph = csrFromEdges(n, block_edges);
   std::size_t count = 0;
-  std::vector<uint32_t> labels = componentLabels(graph, &count);
+  std::vector<uint32_t> labels = componentLabelsOfEdges(n, block_edges, &count);
   std::vector<std::size_t> sizes(count, 0);
   for (uint32_t l : labels) ++sizes[l];
   std::sort(sizes.rbegin(), sizes.rend());
@@ -237,8 +261,8 @@ Result<SurfelGraph> buildSurfelGraph(const SurfelSet& surfels, const SurfelGraph
                         "); raise the radius scale or bridge the components");
     block_edges.emplace_back();
     bridges = bridgeComponents(surfels, tree, block_edges.back(), std::move(labels), count);
-    graph = csrFromEdges(n, block_edges);
   }
+  SurfelGraph graph = csrFromEdges(n, block_edges);
   if (report) {
     report->edges = graph.edgeCount();
     report->pruned_by_normal = pruned;
