@@ -10,6 +10,7 @@
 #include "json.h"
 #include "surfelwave/generate.h"
 #include "surfelwave/geodesic.h"
+#include "surfelwave/mapping.h"
 #include "surfelwave/io.h"
 #include "surfelwave/prep.h"
 
@@ -284,6 +285,61 @@ int runGeodesic(const GeodesicArgs& a, const OutputOptions& output) {
   return 0;
 }
 
+struct MapArgs {
+  std::string in, out;
+  std::size_t refs = 100;
+  bool baseline = false;
+  std::string scale = "fitted";
+};
+
+int runMap(const MapArgs& a, const OutputOptions& output) {
+  const auto start = std::chrono::steady_clock::now();
+  if (sw::Status s = checkPlyOutput(a.out); !s.ok()) return fail(s);
+  sw::ReadReport read;
+  sw::Result<sw::SurfelSet> surfels = sw::loadSurfels(a.in, &read);
+  if (!surfels.ok()) return fail(surfels.status());
+  printWarnings(read);
+  sw::MappingOptions options;
+  options.references = a.refs;
+  options.baseline = a.baseline;
+  options.mds.scale = a.scale == "farthest-pair" ? sw::GeodesicScale::kFarthestPair
+                      : a.scale == "median"      ? sw::GeodesicScale::kMedianEccentricity
+                                                 : sw::GeodesicScale::kFitted;
+  if (!output.json) std::fprintf(stderr, "surfelwave: mapping %zu surfels with %zu references\n", surfels->size(), a.refs);
+  sw::MappingReport report;
+  sw::Result<sw::SphereMap> map = sw::mapToSphere(*surfels, options, &report);
+  if (!map.ok()) return fail(map.status());
+  const std::size_t n = surfels->size();
+  std::vector<double> ux(n), uy(n), uz(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    ux[i] = map->sphere[i].x();
+    uy[i] = map->sphere[i].y();
+    uz[i] = map->sphere[i].z();
+  }
+  surfels->setExtra({"u_x", sw::ScalarType::kFloat32, ux});
+  surfels->setExtra({"u_y", sw::ScalarType::kFloat32, uy});
+  surfels->setExtra({"u_z", sw::ScalarType::kFloat32, uz});
+  surfels->setExtra({"mapping_error", sw::ScalarType::kFloat32, map->error.per_surfel});
+  if (sw::Status s = sw::writePly(a.out, *surfels, output.ply()); !s.ok()) return fail(s);
+  JsonObject stress;
+  for (const sw::StressStep& step : report.mds.stress) stress.add(step.step, step.stress);
+  JsonObject j;
+  j.add("refs", report.references)
+      .add("mapping_error_rms", report.mapping_error_rms)
+      .add("folded_fraction", report.folded_fraction)
+      .add("stress", stress)
+      .add("scale", map->scale)
+      .add("coverage", report.mds.coverage)
+      .add("ms", millisecondsSince(start));
+  if (output.json) {
+    std::printf("%s\n", j.str().c_str());
+  } else {
+    std::fprintf(stderr, "surfelwave: mapping error (eq. 3, RMS) %.4f, folded %.4f%%, scale %.6g, %.0f ms\n",
+                 report.mapping_error_rms, 100.0 * report.folded_fraction, map->scale, millisecondsSince(start));
+  }
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -338,6 +394,17 @@ int main(int argc, char** argv) {
   geodesic->add_flag("--strict", geo.strict, "Fail on a disconnected graph instead of bridging it");
   output.addTo(geodesic);
 
+  MapArgs map_args;
+  CLI::App* map = app.add_subcommand("map", "Map a genus-0 surfel set onto the unit sphere (dense spherical MDS)");
+  map->add_option("in", map_args.in, "Input surfels or mesh")->required();
+  map->add_option("--refs", map_args.refs, "Number of reference surfels")->default_val(100)->check(CLI::Range(3, 100000));
+  map->add_option("--out", map_args.out, "Output .ply: the surfels with u_x u_y u_z and mapping_error")->required();
+  map->add_flag("--baseline", map_args.baseline, "The paper's Table 4 baseline (MDS of the references, rest interpolated)");
+  map->add_option("--scale", map_args.scale, "Geodesic scale: fitted | farthest-pair | median")
+      ->default_val("fitted")
+      ->check(CLI::IsMember({"fitted", "farthest-pair", "median"}));
+  output.addTo(map);
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -350,5 +417,6 @@ int main(int argc, char** argv) {
   if (surfelize->parsed()) return runSurfelize(in, out, count, seed, texture, output);
   if (convert->parsed()) return runConvert(in, out, texture, output);
   if (geodesic->parsed()) return runGeodesic(geo, output);
+  if (map->parsed()) return runMap(map_args, output);
   return kExitUsage;
 }

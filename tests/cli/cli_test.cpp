@@ -175,5 +175,33 @@ TEST(Cli, GeodesicExplainsATwoPieceInputAndStrictRefusesIt) {
   EXPECT_NE(bad.err.find("out of range"), std::string::npos) << bad.err;
 }
 
+TEST(Cli, MapWritesUnitVectorsAndErrorsAndRefusesTwoPieces) {
+  const fs::path in = scratch() / "map-ellipsoid.ply", out = scratch() / "map.ply";
+  ASSERT_EQ(run("generate ellipsoid " + in.string() + " --count 2500 --seed 5").exit_code, 0);
+  CliRun r = run("map " + in.string() + " --refs 20 --out " + out.string() + " --json");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  for (const char* key : {"\"refs\": 20", "\"mapping_error_rms\"", "\"folded_fraction\": 0,", "\"stress\"",
+                          "\"scale\"", "\"ms\""})
+    EXPECT_NE(r.out.find(key), std::string::npos) << key << " in " << r.out;
+  Result<Mesh> mapped = readPly(out.string());
+  ASSERT_TRUE(mapped.ok());
+  const SurfelSet& s = mapped->vertices;
+  const ExtraProperty *ux = s.findExtra("u_x"), *uy = s.findExtra("u_y"), *uz = s.findExtra("u_z"),
+                      *error = s.findExtra("mapping_error");
+  ASSERT_TRUE(ux && uy && uz && error);
+  for (std::size_t i = 0; i < s.size(); ++i) {
+    EXPECT_NEAR(std::sqrt(ux->values[i] * ux->values[i] + uy->values[i] * uy->values[i] + uz->values[i] * uz->values[i]),
+                1.0, 1e-6);
+    EXPECT_GE(error->values[i], 0.0);
+  }
+  const fs::path two = scratch() / "map-two.ply";
+  ASSERT_EQ(run("generate two-spheres " + two.string() + " --count 2000").exit_code, 0);
+  CliRun refused = run("map " + two.string() + " --refs 20 --out " + (scratch() / "never-map.ply").string());
+  EXPECT_EQ(refused.exit_code, 1);
+  EXPECT_NE(refused.err.find("fall apart into 2 pieces"), std::string::npos) << refused.err;
+  EXPECT_NE(refused.err.find("genus-0"), std::string::npos) << refused.err;
+  EXPECT_FALSE(fs::exists(scratch() / "never-map.ply"));
+}
+
 }  // namespace
 }  // namespace surfelwave

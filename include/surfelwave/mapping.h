@@ -1,0 +1,130 @@
+// Mapping a genus-0 surfel set onto the unit sphere (Darom et al. 2006, §3): farthest-point
+// references with their geodesic rows, dense spherical MDS, the paper's mapping error (eq. 3),
+// fold-over measures (beyond the paper).
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "surfelwave/geodesic.h"
+#include "surfelwave/status.h"
+#include "surfelwave/surfel_set.h"
+
+namespace surfelwave {
+
+// n references chosen by farthest-point sampling on graph geodesics (Eldar et al. 1997), seeded
+// by the surfel farthest from surfel 0; ties go to the lowest index. `distances` holds the n
+// Dijkstra rows (n × N float32, row t = distances from indices[t]): no extra runs are needed.
+struct ReferenceSet {
+  std::vector<uint32_t> indices;  // n
+  std::vector<float> distances;   // n × N, row-major, input units
+  std::size_t surfelCount() const { return indices.empty() ? 0 : distances.size() / indices.size(); }
+  const float* row(std::size_t t) const { return distances.data() + t * surfelCount(); }
+};
+// Cost: n Dijkstra runs (sequential, since each source depends on the previous rows).
+Result<ReferenceSet> selectReferences(const SurfelGraph& graph, std::size_t n);
+
+// Points on the unit sphere, one per surfel.
+using SpherePoints = std::vector<Eigen::Vector3d>;
+
+// The mapping error of eq. 3 with the normalisation of ALGORITHMS.md §4.3a: for every surfel i,
+// eps_i = sqrt(mean over the sample surfels j != i of ((d_ij − δ_ij) / δ_ij)²), with d_ij the arc
+// length on the unit sphere and δ_ij = g_ij / scale the graph geodesic in the solver's
+// normalisation (pairs with δ = 0 skipped). `samples` surfels are drawn with a fixed seed and
+// get their own exact graph distances (one Dijkstra each).
+struct MappingError {
+  std::vector<double> per_surfel;  // N
+  double rms = 0.0;                // sqrt(mean eps_i²): the number comparable to the paper's tables
+};
+MappingError mappingError(const SurfelGraph& graph, const SpherePoints& sphere, double scale, std::size_t samples = 100,
+                          uint64_t seed = 1);
+
+// The fraction of surfels whose neighbourhood is mirrored on the sphere: the least-squares 2×2
+// map from the surfel's tangent plane (its graph neighbours, projected) to the sphere's tangent
+// plane at its image has the orientation opposite to the majority of surfels (a map mirrored as a
+// whole is still one-to-one), with the sphere oriented outward and the surfel normals giving the
+// surface orientation. `folded` receives the per-surfel mask. Needs normals.
+double foldedFraction(const SurfelSet& surfels, const SurfelGraph& graph, const SpherePoints& sphere,
+                      std::vector<uint8_t>* folded = nullptr);
+
+// ---- Dense spherical MDS (the paper's five steps; src/mapping/spherical_mds.cpp) ----
+
+// S_D of eq. 2: Σ_{t, j} (d(x_{ref t}, x_j) − g_tj / scale)² / Σ (g_tj / scale)², arcs on the unit sphere.
+double sphericalStress(const ReferenceSet& refs, const SpherePoints& sphere, double scale);
+// Its Riemannian gradient (each entry tangent at its point), N entries; written into `gradient`.
+void sphericalStressGradient(const ReferenceSet& refs, const SpherePoints& sphere, double scale,
+                             std::vector<Eigen::Vector3d>& gradient);
+
+enum class GeodesicScale {
+  kFarthestPair,        // A: max g = π
+  kMedianEccentricity,  // B: median over references of their max g = π
+  kFitted,              // D: the candidate in [0.6, 1.5]·A with the least reference stress whose map covers the sphere
+};
+
+struct StressStep {
+  std::string step;  // "references", "initial", "separable", "relaxed", "restart"
+  double stress = 0.0;
+};
+
+struct SphericalMdsOptions {
+  GeodesicScale scale = GeodesicScale::kFitted;
+  int starts = 4;             // step 1: random / classical-MDS starts, best kept
+  int max_iterations = 200;   // CG iterations per solve
+  bool relax_all = true;      // steps 4 and 5
+  int relax_iterations = 10;  // CG iterations of step 4 and of step 5, each one or two O(n·N) passes
+  uint64_t seed = 1;
+};
+
+struct SphericalMdsReport {
+  double scale = 0.0;     // ρ: δ = g / ρ
+  double coverage = 0.0;  // fraction of the sphere within 2× mean reference spacing of a reference
+  std::vector<StressStep> stress;
+  double ms = 0.0;
+};
+
+// The paper's dense spherical MDS (§3): MDS of the references, Franke–Nielson-style start of every
+// surfel, separable per-surfel least squares, joint relaxation, restart. Cost O(n·N) per sweep.
+Result<SpherePoints> sphericalMds(const ReferenceSet& refs, const SphericalMdsOptions& options = {},
+                                  SphericalMdsReport* report = nullptr);
+
+// The baseline of the paper's Table 4: constrained spherical MDS of the references alone (n of
+// 1000–5000), every other surfel interpolated from them.
+Result<SpherePoints> baselineSphericalMds(const ReferenceSet& refs, const SphericalMdsOptions& options = {},
+                                          SphericalMdsReport* report = nullptr);
+
+// ---- The whole stage (src/mapping/map_to_sphere.cpp) ----
+
+struct MappingOptions {
+  std::size_t references = 100;
+  bool baseline = false;     // the paper's Table 4 baseline instead of the dense method
+  SurfelGraphOptions graph;  // `components` is ignored: stray pieces are bridged, real pieces refused
+  SphericalMdsOptions mds;
+  std::size_t error_samples = 100;  // surfels of eq. 3
+};
+
+struct MappingReport {
+  SurfelGraphReport graph;
+  SphericalMdsReport mds;
+  std::size_t references = 0;
+  double folded_fraction = 0.0;
+  double mapping_error_rms = 0.0;
+  double ms = 0.0;
+};
+
+struct SphereMap {
+  SpherePoints sphere;  // N unit vectors
+  MappingError error;   // eq. 3 per surfel and its RMS
+  double scale = 0.0;   // δ = g / scale
+};
+
+// Graph, references, spherical MDS (dense or baseline), and the quality measures.
+// An input that falls apart into pieces is refused with kDisconnected, naming the pieces; stray
+// pieces smaller than max(10, N/1000) surfels are bridged to the surface and counted in the report.
+// Needs normals and radii (completeAttributes).
+Result<SphereMap> mapToSphere(const SurfelSet& surfels, const MappingOptions& options = {},
+                              MappingReport* report = nullptr);
+
+}  // namespace surfelwave

@@ -1,0 +1,51 @@
+// The spherical mapping stage in order: surfel graph → farthest-point references → spherical
+// MDS (dense, or the Table 4 baseline) → mapping error and folded fraction.
+#include <algorithm>
+#include <chrono>
+#include <string>
+
+#include "surfelwave/mapping.h"
+
+namespace surfelwave {
+
+Result<SphereMap> mapToSphere(const SurfelSet& surfels, const MappingOptions& options, MappingReport* report) {
+  const auto start = std::chrono::steady_clock::now();
+  MappingReport local;
+  MappingReport& r = report ? *report : local;
+  if (!surfels.hasNormals() || !surfels.hasRadii())
+    return Status(ErrorCode::kMissingProperty, "map: the surfels need normals and radii (estimate them first)");
+
+  // Stray surfels (pieces of a few surfels, as scanners and meshes leave them) are bridged to the
+  // surface; a second piece of real size means the input is not one surface.
+  SurfelGraphOptions graph_options = options.graph;
+  graph_options.components = ComponentPolicy::kBridge;
+  Result<SurfelGraph> graph = buildSurfelGraph(surfels, graph_options, &r.graph);
+  if (!graph.ok()) return graph.status();
+  const std::size_t stray_limit = std::max<std::size_t>(10, surfels.size() / 1000);
+  if (r.graph.components > 1 && r.graph.component_sizes[1] >= stray_limit) {
+    std::string sizes;
+    for (std::size_t k = 0; k < std::min<std::size_t>(r.graph.component_sizes.size(), 5); ++k)
+      sizes += (k ? ", " : "") + std::to_string(r.graph.component_sizes[k]);
+    return Status(ErrorCode::kDisconnected,
+                  "map: the surfels fall apart into " + std::to_string(r.graph.components) + " pieces (surfels: " +
+                      sizes + (r.graph.components > 5 ? ", ..." : "") +
+                      "); a spherical map needs one connected genus-0 surface");
+  }
+  Result<ReferenceSet> refs = selectReferences(*graph, std::min(options.references, surfels.size()));
+  if (!refs.ok()) return refs.status();
+  r.references = refs->indices.size();
+
+  Result<SpherePoints> sphere = options.baseline ? baselineSphericalMds(*refs, options.mds, &r.mds)
+                                                 : sphericalMds(*refs, options.mds, &r.mds);
+  if (!sphere.ok()) return sphere.status();
+  SphereMap map;
+  map.scale = r.mds.scale;
+  map.sphere = std::move(*sphere);
+  r.folded_fraction = foldedFraction(surfels, *graph, map.sphere);
+  map.error = mappingError(*graph, map.sphere, map.scale, options.error_samples);
+  r.mapping_error_rms = map.error.rms;
+  r.ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  return map;
+}
+
+}  // namespace surfelwave
