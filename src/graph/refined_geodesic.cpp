@@ -14,6 +14,7 @@
 #include "graph/shortest_path_queues.h"
 #include "surfelwave/geodesic.h"
 #include "util/knn.h"
+#include "util/sphere_math.h"
 
 namespace surfelwave {
 namespace {
@@ -48,11 +49,6 @@ double pointSourceUpdate(const UnfoldedTriangle& t, double da, double db) {
   return std::hypot(t.xv - xs, t.yv - ys);
 }
 
-void tangentBasis(const Eigen::Vector3d& n, Eigen::Vector3d& e1, Eigen::Vector3d& e2) {
-  const Eigen::Vector3d helper = std::abs(n.x()) < 0.9 ? Eigen::Vector3d::UnitX() : Eigen::Vector3d::UnitY();
-  e1 = n.cross(helper).normalized();
-  e2 = n.cross(e1);
-}
 
 }  // namespace
 

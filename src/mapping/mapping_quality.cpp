@@ -7,21 +7,9 @@
 
 #include "surfelwave/mapping.h"
 #include "util/random.h"
+#include "util/sphere_math.h"
 
 namespace surfelwave {
-namespace {
-
-double arc(const Eigen::Vector3d& a, const Eigen::Vector3d& b) { return std::atan2(a.cross(b).norm(), a.dot(b)); }
-
-// Right-handed tangent basis (e1, e2) about the unit normal n: e1 × e2 = n.
-void tangentBasis(const Eigen::Vector3d& n, Eigen::Vector3d& e1, Eigen::Vector3d& e2) {
-  const Eigen::Vector3d helper = std::abs(n.x()) < 0.9 ? Eigen::Vector3d::UnitX() : Eigen::Vector3d::UnitY();
-  e1 = n.cross(helper).normalized();
-  e2 = n.cross(e1);
-}
-
-}  // namespace
-
 MappingError mappingError(const SurfelGraph& graph, const SpherePoints& sphere, double scale, std::size_t samples,
                           uint64_t seed) {
   const std::size_t n = graph.vertexCount();
@@ -53,7 +41,7 @@ MappingError mappingError(const SurfelGraph& graph, const SpherePoints& sphere, 
     for (std::size_t s = 0; s < chosen.size(); ++s) {
       const double delta = rows[s * n + i] / scale;
       if (chosen[s] == i || !(delta > 0.0)) continue;
-      const double e = (arc(sphere[i], sphere[chosen[s]]) - delta) / delta;
+      const double e = (arcLength(sphere[i], sphere[chosen[s]]) - delta) / delta;
       sum += e * e;
       ++terms;
     }

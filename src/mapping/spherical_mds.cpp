@@ -44,7 +44,7 @@
 #define SURFELWAVE_AVX2 0
 #endif
 
-#include "mapping/sphere_math.h"
+#include "util/sphere_math.h"
 #include "surfelwave/mapping.h"
 #include "util/random.h"
 

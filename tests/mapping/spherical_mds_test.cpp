@@ -6,7 +6,7 @@
 #include <limits>
 #include <map>
 
-#include "mapping/sphere_math.h"
+#include "util/sphere_math.h"
 #include "prep/analytic_samples.h"
 #include "surfelwave/generate.h"
 #include "surfelwave/mapping.h"
