@@ -1,6 +1,6 @@
 // Mapping a genus-0 surfel set onto the unit sphere (Darom et al. 2006, §3): farthest-point
 // references with their geodesic rows, dense spherical MDS, the paper's mapping error (eq. 3),
-// fold-over measures (beyond the paper).
+// fold-over measures, and a fold-free alternative (beyond the paper).
 #pragma once
 
 #include <cstddef>
@@ -95,19 +95,40 @@ Result<SpherePoints> sphericalMds(const ReferenceSet& refs, const SphericalMdsOp
 Result<SpherePoints> baselineSphericalMds(const ReferenceSet& refs, const SphericalMdsOptions& options = {},
                                           SphericalMdsReport* report = nullptr);
 
+// ---- Fold-free mapping (beyond the paper; src/mapping/fold_free.cpp) ----
+
+struct FoldFreeOptions {
+  int max_iterations = 500;
+  uint64_t seed = 1;
+};
+struct FoldFreeReport {
+  double folded_before = 0.0;
+  double folded_after = 0.0;
+  std::vector<StressStep> stress;
+  double ms = 0.0;
+};
+// Removes fold-overs from `sphere` (e.g. the output of sphericalMds) while keeping the distance
+// distortion low, or builds a fold-free map from scratch when `sphere` is empty.
+Result<SpherePoints> foldFreeMap(const SurfelSet& surfels, const SurfelGraph& graph, const ReferenceSet& refs,
+                                 double scale, SpherePoints sphere, const FoldFreeOptions& options = {},
+                                 FoldFreeReport* report = nullptr);
+
 // ---- The whole stage (src/mapping/map_to_sphere.cpp) ----
 
 struct MappingOptions {
   std::size_t references = 100;
   bool baseline = false;     // the paper's Table 4 baseline instead of the dense method
+  bool remove_folds = true;  // foldFreeMap after the MDS
   SurfelGraphOptions graph;  // `components` is ignored: stray pieces are bridged, real pieces refused
   SphericalMdsOptions mds;
+  FoldFreeOptions fold_free;
   std::size_t error_samples = 100;  // surfels of eq. 3
 };
 
 struct MappingReport {
   SurfelGraphReport graph;
   SphericalMdsReport mds;
+  FoldFreeReport fold_free;
   std::size_t references = 0;
   double folded_fraction = 0.0;
   double mapping_error_rms = 0.0;
@@ -120,7 +141,7 @@ struct SphereMap {
   double scale = 0.0;   // δ = g / scale
 };
 
-// Graph, references, spherical MDS (dense or baseline), and the quality measures.
+// Graph, references, spherical MDS (dense or baseline), fold removal, and the quality measures.
 // An input that falls apart into pieces is refused with kDisconnected, naming the pieces; stray
 // pieces smaller than max(10, N/1000) surfels are bridged to the surface and counted in the report.
 // Needs normals and radii (completeAttributes).

@@ -1,0 +1,228 @@
+#include <gtest/gtest.h>
+#include <omp.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <numbers>
+
+#include "prep/analytic_samples.h"
+#include "surfelwave/generate.h"
+#include "surfelwave/mapping.h"
+#include "surfelwave/prep.h"
+
+namespace surfelwave {
+namespace {
+
+struct Problem {
+  SurfelSet surfels;
+  SurfelGraph graph;
+  ReferenceSet refs;
+  double scale = 1.0;  // scale A: the farthest pair maps to antipodes
+};
+
+Problem makeProblem(SurfelSet surfels, std::size_t references) {
+  Problem p;
+  p.surfels = std::move(surfels);
+  Result<SurfelGraph> graph = buildSurfelGraph(p.surfels);
+  EXPECT_TRUE(graph.ok());
+  p.graph = std::move(*graph);
+  Result<ReferenceSet> refs = selectReferences(p.graph, references);
+  EXPECT_TRUE(refs.ok());
+  p.refs = std::move(*refs);
+  p.scale = *std::max_element(p.refs.distances.begin(), p.refs.distances.end()) / std::numbers::pi;
+  return p;
+}
+
+Problem generated(const std::string& shape, std::size_t count, std::size_t references) {
+  Result<Mesh> mesh = generateMesh(shape, 64);
+  EXPECT_TRUE(mesh.ok());
+  SurfelizeOptions options;
+  options.count = count;
+  Result<SurfelSet> surfels = surfelize(*mesh, options);
+  EXPECT_TRUE(surfels.ok());
+  return makeProblem(std::move(*surfels), references);
+}
+
+double maxUnitError(const SpherePoints& x) {
+  double e = 0.0;
+  for (const auto& p : x) e = std::max(e, std::abs(p.norm() - 1.0));
+  return e;
+}
+
+bool hasStep(const FoldFreeReport& report, const std::string& name) {
+  return std::any_of(report.stress.begin(), report.stress.end(), [&](const StressStep& s) { return s.step == name; });
+}
+
+double stressOf(const FoldFreeReport& report, const std::string& name) {
+  for (const StressStep& s : report.stress)
+    if (s.step == name) return s.stress;
+  return -1.0;
+}
+
+TEST(FoldFree, UnitSphereMapsToItselfUpToTheGraphError) {
+  // The map of the unit sphere onto itself is an isometry; what is left is the zig-zag of graph
+  // geodesics (mappingError of the identity is about 0.01, see mapping_quality_test).
+  Problem p = makeProblem(analyticSurfels(AnalyticShape::kSphere, Sampling::kRandom, 3), 30);
+  FoldFreeReport report;
+  Result<SpherePoints> map = foldFreeMap(p.surfels, p.graph, p.refs, p.scale, {}, {}, &report);
+  ASSERT_TRUE(map.ok()) << map.status().toString();
+  EXPECT_EQ(foldedFraction(p.surfels, p.graph, *map), 0.0);
+  EXPECT_LT(maxUnitError(*map), 1e-12);
+  const double identity = mappingError(p.graph, p.surfels.position, p.scale).rms;
+  const double error = mappingError(p.graph, *map, p.scale).rms;
+  EXPECT_LT(error, 0.03);
+  EXPECT_LT(error, identity + 0.015);
+}
+
+TEST(FoldFree, EllipsoidFromScratchHasNoFolds) {
+  Problem p = generated("ellipsoid", 3000, 30);
+  FoldFreeReport report;
+  Result<SpherePoints> map = foldFreeMap(p.surfels, p.graph, p.refs, p.scale, {}, {}, &report);
+  ASSERT_TRUE(map.ok()) << map.status().toString();
+  ASSERT_EQ(map->size(), p.surfels.size());
+  EXPECT_EQ(foldedFraction(p.surfels, p.graph, *map), 0.0);
+  EXPECT_EQ(report.folded_after, 0.0);
+  EXPECT_LT(maxUnitError(*map), 1e-12);
+  // The steps are logged with S_D. Centring the harmonic map does most for S_D; the relaxation
+  // lowers the relative errors that eq. 3 counts (S_D may rise a little).
+  ASSERT_TRUE(hasStep(report, "harmonic"));
+  ASSERT_TRUE(hasStep(report, "centred"));
+  ASSERT_TRUE(hasStep(report, "relaxed"));
+  EXPECT_LT(stressOf(report, "centred"), 0.5 * stressOf(report, "harmonic"));
+  EXPECT_LT(stressOf(report, "relaxed"), 0.5 * stressOf(report, "harmonic"));
+  EXPECT_LT(mappingError(p.graph, *map, p.scale).rms, 0.2);
+  EXPECT_GT(report.ms, 0.0);
+}
+
+TEST(FoldFree, BlobFromScratchHasNoFoldsAndLowError) {
+  Problem p = generated("blob", 4000, 30);
+  FoldFreeReport report;
+  Result<SpherePoints> map = foldFreeMap(p.surfels, p.graph, p.refs, p.scale, {}, {}, &report);
+  ASSERT_TRUE(map.ok()) << map.status().toString();
+  EXPECT_EQ(foldedFraction(p.surfels, p.graph, *map), 0.0);
+  EXPECT_LT(maxUnitError(*map), 1e-12);
+  EXPECT_LT(mappingError(p.graph, *map, p.scale).rms, 0.1);
+}
+
+TEST(FoldFree, MirroredCapIsRepairedLocally) {
+  Problem p = generated("blob", 3000, 30);
+  Result<SpherePoints> clean = foldFreeMap(p.surfels, p.graph, p.refs, p.scale, {});
+  ASSERT_TRUE(clean.ok());
+  // Fold a cap over: reflect the points beyond the plane x·u = 0.6 in that plane.
+  const Eigen::Vector3d u = Eigen::Vector3d(1, 2, 3).normalized();
+  SpherePoints folded = *clean;
+  for (auto& x : folded)
+    if (x.dot(u) > 0.6) x = (x - 2.0 * (x.dot(u) - 0.6) * u).normalized();
+  const double before = foldedFraction(p.surfels, p.graph, folded);
+  ASSERT_GT(before, 0.05);
+  const double error_clean = mappingError(p.graph, *clean, p.scale).rms;
+  const double error_folded = mappingError(p.graph, folded, p.scale).rms;
+  FoldFreeReport report;
+  Result<SpherePoints> repaired = foldFreeMap(p.surfels, p.graph, p.refs, p.scale, folded, {}, &report);
+  ASSERT_TRUE(repaired.ok());
+  EXPECT_EQ(foldedFraction(p.surfels, p.graph, *repaired), 0.0);
+  EXPECT_DOUBLE_EQ(report.folded_before, before);
+  EXPECT_EQ(report.folded_after, 0.0);
+  EXPECT_TRUE(hasStep(report, "repaired"));
+  EXPECT_FALSE(hasStep(report, "rebuilt-harmonic"));
+  EXPECT_LT(maxUnitError(*repaired), 1e-12);
+  // The repair lowers the error of the folded map (0.17 → 0.12 here; the clean map has 0.05: the
+  // refilled cap settles in another local minimum of the stress).
+  const double error_repaired = mappingError(p.graph, *repaired, p.scale).rms;
+  EXPECT_LT(error_repaired, error_folded - 0.02);
+  EXPECT_GT(error_repaired, error_clean);
+  // Surfels far from the cap are not moved.
+  std::size_t moved = 0;
+  for (std::size_t i = 0; i < folded.size(); ++i)
+    if ((*clean)[i].dot(u) < 0.0 && (*repaired)[i] != folded[i]) ++moved;
+  EXPECT_EQ(moved, 0u);
+}
+
+TEST(FoldFree, MirroredHemisphereIsRebuiltWithoutFolds) {
+  Problem p = generated("ellipsoid", 3000, 30);
+  Result<SpherePoints> clean = foldFreeMap(p.surfels, p.graph, p.refs, p.scale, {});
+  ASSERT_TRUE(clean.ok());
+  SpherePoints folded = *clean;
+  for (auto& x : folded)
+    if (x.z() > 0.0) x.z() = -x.z();  // the upper half mirrored onto the lower
+  FoldFreeReport report;
+  Result<SpherePoints> repaired = foldFreeMap(p.surfels, p.graph, p.refs, p.scale, folded, {}, &report);
+  ASSERT_TRUE(repaired.ok());
+  EXPECT_GT(report.folded_before, 0.3);
+  EXPECT_EQ(foldedFraction(p.surfels, p.graph, *repaired), 0.0);
+  EXPECT_EQ(report.folded_after, 0.0);
+  EXPECT_TRUE(hasStep(report, "rebuilt-relaxed"));
+  EXPECT_LT(maxUnitError(*repaired), 1e-12);
+  EXPECT_LT(mappingError(p.graph, *repaired, p.scale).rms, mappingError(p.graph, folded, p.scale).rms);
+}
+
+TEST(FoldFree, AFoldFreeInputIsReturnedUnchanged) {
+  Problem p = generated("blob", 2000, 20);
+  Result<SpherePoints> clean = foldFreeMap(p.surfels, p.graph, p.refs, p.scale, {});
+  ASSERT_TRUE(clean.ok());
+  ASSERT_EQ(foldedFraction(p.surfels, p.graph, *clean), 0.0);
+  FoldFreeReport report;
+  Result<SpherePoints> again = foldFreeMap(p.surfels, p.graph, p.refs, p.scale, *clean, {}, &report);
+  ASSERT_TRUE(again.ok());
+  EXPECT_EQ(*again, *clean);
+  EXPECT_EQ(report.folded_before, 0.0);
+  // A global mirror is no fold, and is kept.
+  SpherePoints mirrored = *clean;
+  for (auto& x : mirrored) x.y() = -x.y();
+  Result<SpherePoints> kept = foldFreeMap(p.surfels, p.graph, p.refs, p.scale, mirrored);
+  ASSERT_TRUE(kept.ok());
+  EXPECT_EQ(*kept, mirrored);
+}
+
+TEST(FoldFree, BunnyHasNoFoldedSurfels) {
+  const std::string path = std::string(SURFELWAVE_SHARED_DATA) + "/bunny/bunny.off";
+  if (!std::filesystem::exists(path)) GTEST_SKIP() << "no shared data at " << path;
+  Result<SurfelSet> surfels = loadSurfels(path);
+  ASSERT_TRUE(surfels.ok()) << surfels.status().toString();
+  Problem p = makeProblem(std::move(*surfels), 30);
+  FoldFreeReport report;
+  Result<SpherePoints> map = foldFreeMap(p.surfels, p.graph, p.refs, p.scale, {}, {}, &report);
+  ASSERT_TRUE(map.ok()) << map.status().toString();
+  EXPECT_EQ(foldedFraction(p.surfels, p.graph, *map), 0.0);
+  EXPECT_LT(maxUnitError(*map), 1e-12);
+  // The paper's method folds 27–46 % of the bunny at this scale (ALGORITHMS.md §4.3b) and
+  // reaches 0.25–0.37; the fold-free map stays close.
+  EXPECT_LT(mappingError(p.graph, *map, p.scale).rms, 0.4);
+}
+
+TEST(FoldFree, SameResultWithOneAndTwoThreads) {
+  // Large enough that the parallel loops run (from 16384 surfels; this takes the subset path,
+  // from 20000, whose last steps run on all surfels), with few Newton steps to stay quick.
+  for (std::size_t count : {20500u}) {
+    Problem p = generated("blob", count, 16);
+    FoldFreeOptions options;
+    options.max_iterations = 10;
+    const int threads = omp_get_max_threads();
+    omp_set_num_threads(1);
+    Result<SpherePoints> one = foldFreeMap(p.surfels, p.graph, p.refs, p.scale, {}, options);
+    omp_set_num_threads(2);
+    Result<SpherePoints> two = foldFreeMap(p.surfels, p.graph, p.refs, p.scale, {}, options);
+    omp_set_num_threads(threads);
+    ASSERT_TRUE(one.ok());
+    ASSERT_TRUE(two.ok());
+    ASSERT_EQ(one->size(), two->size());
+    for (std::size_t i = 0; i < one->size(); ++i) ASSERT_EQ((*one)[i], (*two)[i]) << count << " " << i;
+    EXPECT_EQ(foldedFraction(p.surfels, p.graph, *one), 0.0) << count;
+  }
+}
+
+TEST(FoldFree, RejectsInconsistentInput) {
+  Problem p = generated("sphere", 500, 5);
+  SurfelSet no_normals = p.surfels;
+  no_normals.normal.clear();
+  EXPECT_EQ(foldFreeMap(no_normals, p.graph, p.refs, p.scale, {}).status().code(), ErrorCode::kInvalidArgument);
+  EXPECT_EQ(foldFreeMap(p.surfels, p.graph, p.refs, 0.0, {}).status().code(), ErrorCode::kInvalidArgument);
+  EXPECT_EQ(foldFreeMap(p.surfels, p.graph, p.refs, p.scale, SpherePoints(3)).status().code(),
+            ErrorCode::kInvalidArgument);
+  SpherePoints zero(p.surfels.size(), Eigen::Vector3d::Zero());
+  EXPECT_EQ(foldFreeMap(p.surfels, p.graph, p.refs, p.scale, zero).status().code(), ErrorCode::kInvalidArgument);
+}
+
+}  // namespace
+}  // namespace surfelwave
