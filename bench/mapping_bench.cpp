@@ -1,5 +1,6 @@
 // Spherical mapping: the paper's Tables 3 (dense, n = 10, 50, 100) and 4 (baseline, n = 1000,
-// 2000, 5000) on the shared genus-0 models, with times and folded fractions; then the speed on surfelized inputs of 134k and 1.28M surfels.
+// 2000, 5000) on the shared genus-0 models, with times and folded fractions before and after
+// fold removal; then the speed on surfelized inputs of 134k and 1.28M surfels.
 // Run: build/bench/mapping_bench [--quick]   (--quick: dense only, no large inputs)
 #include <sys/resource.h>
 
@@ -34,9 +35,9 @@ void row(const std::string& model, const sw::SurfelSet& s, std::size_t n, bool b
     std::printf("| %s | %zu | %s | %s |\n", model.c_str(), n, baseline ? "baseline" : "dense", map.status().toString().c_str());
     return;
   }
-  std::printf("| %s | %zu | %zu | %s | %.4f | %.4f %% | %.3f | %.4g | %.0f | %.0f |\n", model.c_str(), s.size(), n,
-              baseline ? "baseline" : "dense", report.mapping_error_rms, 100.0 * report.folded_fraction,
-              report.mds.coverage, map->scale, report.ms, peakRssMb());
+  std::printf("| %s | %zu | %zu | %s | %.4f | %.4f %% | %.4f %% | %.3f | %.0f | %.0f |\n", model.c_str(), s.size(), n,
+              baseline ? "baseline" : "dense", report.mapping_error_rms, 100.0 * report.fold_free.folded_before,
+              100.0 * report.folded_fraction, map->scale, report.ms, peakRssMb());
   std::fflush(stdout);
 }
 
@@ -45,7 +46,7 @@ void row(const std::string& model, const sw::SurfelSet& s, std::size_t n, bool b
 int main(int argc, char** argv) {
   const bool quick = argc > 1 && std::strcmp(argv[1], "--quick") == 0;
   std::printf("## Tables 3 and 4: mapping error (eq. 3, RMS over surfels; ALGORITHMS.md §4.3a), folds, time\n\n");
-  std::printf("| model | surfels | n | method | E_map RMS | folded | coverage | scale | ms | peak RSS MB |\n");
+  std::printf("| model | surfels | n | method | E_map RMS | folded before repair | folded after | scale | ms | peak RSS MB |\n");
   std::printf("|---|---|---|---|---|---|---|---|---|---|\n");
   const std::vector<std::pair<std::string, std::string>> models = {
       {"bunny", "/bunny/bunny.off"},           {"max-planck", "/max-planck/maxplanck.ply"},
@@ -64,7 +65,7 @@ int main(int argc, char** argv) {
   }
   if (quick) return 0;
   std::printf("\n## Speed on surfelized inputs (n = 100)\n\n");
-  std::printf("| model | surfels | n | method | E_map RMS | folded | coverage | scale | ms | peak RSS MB |\n");
+  std::printf("| model | surfels | n | method | E_map RMS | folded before repair | folded after | scale | ms | peak RSS MB |\n");
   std::printf("|---|---|---|---|---|---|---|---|---|---|\n");
   sw::Result<sw::Mesh> armadillo = sw::readObj(kData + "/armadillo/armadillo-libigl.obj");
   if (armadillo.ok())

@@ -288,7 +288,7 @@ int runGeodesic(const GeodesicArgs& a, const OutputOptions& output) {
 struct MapArgs {
   std::string in, out;
   std::size_t refs = 100;
-  bool baseline = false;
+  bool baseline = false, keep_folds = false;
   std::string scale = "fitted";
 };
 
@@ -302,6 +302,7 @@ int runMap(const MapArgs& a, const OutputOptions& output) {
   sw::MappingOptions options;
   options.references = a.refs;
   options.baseline = a.baseline;
+  options.remove_folds = !a.keep_folds;
   options.mds.scale = a.scale == "farthest-pair" ? sw::GeodesicScale::kFarthestPair
                       : a.scale == "median"      ? sw::GeodesicScale::kMedianEccentricity
                                                  : sw::GeodesicScale::kFitted;
@@ -323,10 +324,12 @@ int runMap(const MapArgs& a, const OutputOptions& output) {
   if (sw::Status s = sw::writePly(a.out, *surfels, output.ply()); !s.ok()) return fail(s);
   JsonObject stress;
   for (const sw::StressStep& step : report.mds.stress) stress.add(step.step, step.stress);
+  for (const sw::StressStep& step : report.fold_free.stress) stress.add("fold_free_" + step.step, step.stress);
   JsonObject j;
   j.add("refs", report.references)
       .add("mapping_error_rms", report.mapping_error_rms)
       .add("folded_fraction", report.folded_fraction)
+      .add("folded_before_repair", report.fold_free.folded_before)
       .add("stress", stress)
       .add("scale", map->scale)
       .add("coverage", report.mds.coverage)
@@ -400,6 +403,7 @@ int main(int argc, char** argv) {
   map->add_option("--refs", map_args.refs, "Number of reference surfels")->default_val(100)->check(CLI::Range(3, 100000));
   map->add_option("--out", map_args.out, "Output .ply: the surfels with u_x u_y u_z and mapping_error")->required();
   map->add_flag("--baseline", map_args.baseline, "The paper's Table 4 baseline (MDS of the references, rest interpolated)");
+  map->add_flag("--keep-folds", map_args.keep_folds, "Skip the fold removal (the paper's method as published)");
   map->add_option("--scale", map_args.scale, "Geodesic scale: fitted | farthest-pair | median")
       ->default_val("fitted")
       ->check(CLI::IsMember({"fitted", "farthest-pair", "median"}));

@@ -1,5 +1,5 @@
 // The spherical mapping stage in order: surfel graph → farthest-point references → spherical
-// MDS (dense, or the Table 4 baseline) → mapping error and folded fraction.
+// MDS (dense, or the Table 4 baseline) → fold removal → mapping error and folded fraction.
 #include <algorithm>
 #include <chrono>
 #include <string>
@@ -41,6 +41,12 @@ Result<SphereMap> mapToSphere(const SurfelSet& surfels, const MappingOptions& op
   SphereMap map;
   map.scale = r.mds.scale;
   map.sphere = std::move(*sphere);
+  if (options.remove_folds) {
+    Result<SpherePoints> repaired =
+        foldFreeMap(surfels, *graph, *refs, map.scale, std::move(map.sphere), options.fold_free, &r.fold_free);
+    if (!repaired.ok()) return repaired.status();
+    map.sphere = std::move(*repaired);
+  }
   r.folded_fraction = foldedFraction(surfels, *graph, map.sphere);
   map.error = mappingError(*graph, map.sphere, map.scale, options.error_samples);
   r.mapping_error_rms = map.error.rms;
