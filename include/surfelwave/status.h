@@ -30,6 +30,9 @@ enum class ErrorCode : int {
   kInvalidArgument = 300,
   // 4xx: the surface is not what the method needs.
   kDisconnected = 400,      // the surfels fall apart into several pieces
+  // 5xx: compressed streams.
+  kCorruptStream = 500,     // a checksum mismatch or a value no encoder writes
+  kNewerVersion = 501,      // written by a newer major version of the format
 };
 
 // A short stable identifier for a code, e.g. "truncated".

@@ -20,6 +20,8 @@ const char* errorCodeName(ErrorCode code) {
     case ErrorCode::kMissingProperty: return "missing_property";
     case ErrorCode::kInvalidArgument: return "invalid_argument";
     case ErrorCode::kDisconnected: return "disconnected";
+    case ErrorCode::kCorruptStream: return "corrupt_stream";
+    case ErrorCode::kNewerVersion: return "newer_version";
   }
   return "unknown";
 }

@@ -1,0 +1,161 @@
+#include "coding/container.h"
+
+#include <gtest/gtest.h>
+
+#include <cstring>
+
+#include "util/crc32.h"
+
+namespace surfelwave {
+namespace {
+
+ContainerHeader sixChannelHeader() {
+  ContainerHeader h;
+  h.surfel_count = 134345;
+  h.level = 7;
+  h.layout = kLayoutGeometry | kLayoutColor;
+  h.center = Eigen::Vector3f(0.25f, -1.5f, 3.0f);
+  h.scale = 2.75f;
+  h.color_weight = 0.5f;
+  h.klt_mean = {0.1f, -0.2f, 0.3f, 0.4f, 0.5f, -0.6f};
+  for (int k = 0; k < 36; ++k) h.klt_basis.push_back(int16_t(k * 900 - 16000));
+  return h;
+}
+
+std::vector<uint8_t> someStream() {
+  std::vector<uint8_t> s(300);
+  for (std::size_t i = 0; i < s.size(); ++i) s[i] = uint8_t(i * 37 + 11);
+  return s;
+}
+
+TEST(Crc32, MatchesTheStandardCheckValue) {
+  const char* check = "123456789";
+  EXPECT_EQ(crc32(reinterpret_cast<const uint8_t*>(check), 9), 0xCBF43926u);
+  EXPECT_EQ(crc32(nullptr, 0), 0u);
+  // Incremental use gives the same value.
+  const uint32_t first = crc32(reinterpret_cast<const uint8_t*>(check), 4);
+  EXPECT_EQ(crc32(reinterpret_cast<const uint8_t*>(check) + 4, 5, first), 0xCBF43926u);
+}
+
+TEST(Container, RoundTripKeepsEveryField) {
+  const ContainerHeader h = sixChannelHeader();
+  const std::vector<uint8_t> stream = someStream();
+  const std::vector<uint8_t> file = writeContainer(h, stream.data(), stream.size());
+  ASSERT_EQ(file.size(), containerHeaderSize(6) + stream.size());
+  EXPECT_EQ(containerHeaderSize(6), 144u);
+  EXPECT_EQ(containerHeaderSize(3), 78u);
+  Result<ContainerView> view = readContainer(file.data(), file.size());
+  ASSERT_TRUE(view.ok()) << view.status().toString();
+  const ContainerHeader& r = view->header;
+  EXPECT_EQ(r.major, 1);
+  EXPECT_EQ(r.minor, 0);
+  EXPECT_EQ(r.surfel_count, h.surfel_count);
+  EXPECT_EQ(r.level, h.level);
+  EXPECT_EQ(r.channels(), 6);
+  EXPECT_EQ(r.center, h.center);
+  EXPECT_EQ(r.scale, h.scale);
+  EXPECT_EQ(r.color_weight, h.color_weight);
+  EXPECT_EQ(r.klt_mean, h.klt_mean);
+  EXPECT_EQ(r.klt_basis, h.klt_basis);
+  EXPECT_EQ(r.stream_size, stream.size());
+  EXPECT_EQ(r.stream_crc, crc32(stream.data(), stream.size()));
+  EXPECT_FALSE(view->truncated);
+  EXPECT_EQ(view->trailing_bytes, 0u);
+  ASSERT_EQ(view->stream_available, stream.size());
+  EXPECT_EQ(std::memcmp(view->stream, stream.data(), stream.size()), 0);
+  EXPECT_DOUBLE_EQ(r.kltBasis()(0, 1), std::ldexp(900.0 - 16000.0, -14));
+}
+
+TEST(Container, EveryPrefixIsACleanErrorInsideTheHeaderAndATruncatedViewAfter) {
+  const std::vector<uint8_t> stream = someStream();
+  const std::vector<uint8_t> file = writeContainer(sixChannelHeader(), stream.data(), stream.size());
+  const std::size_t header_size = containerHeaderSize(6);
+  for (std::size_t cut = 0; cut < file.size(); ++cut) {
+    std::vector<uint8_t> prefix(file.begin(), file.begin() + std::ptrdiff_t(cut));  // exact size: ASan sees over-reads
+    Result<ContainerView> view = readContainer(prefix.data(), prefix.size(), "cut.sfw");
+    if (cut == 0) {
+      ASSERT_FALSE(view.ok());
+      EXPECT_EQ(view.status().code(), ErrorCode::kEmptyFile);
+    } else if (cut < header_size) {
+      ASSERT_FALSE(view.ok()) << cut;
+      EXPECT_EQ(view.status().code(), ErrorCode::kTruncated) << cut;
+      EXPECT_NE(view.status().message().find("cut.sfw"), std::string::npos);
+    } else {
+      ASSERT_TRUE(view.ok()) << cut << " " << view.status().toString();
+      EXPECT_TRUE(view->truncated);
+      EXPECT_EQ(view->stream_available, cut - header_size);
+    }
+  }
+}
+
+TEST(Container, FlippedBitsAreCaughtByTheChecksums) {
+  const std::vector<uint8_t> stream = someStream();
+  const std::vector<uint8_t> file = writeContainer(sixChannelHeader(), stream.data(), stream.size());
+  for (std::size_t byte = 0; byte < file.size(); ++byte) {
+    for (int bit = 0; bit < 8; ++bit) {
+      std::vector<uint8_t> bad = file;
+      bad[byte] ^= uint8_t(1u << bit);
+      Result<ContainerView> view = readContainer(bad.data(), bad.size());
+      // The header size field can grow past the file (then it reads as a cut header) or shrink
+      // (then the checksum sits elsewhere); every other flip is a magic, version or checksum error.
+      ASSERT_FALSE(view.ok() && !view->truncated) << byte << ":" << bit;
+      if (!view.ok()) {
+        const ErrorCode code = view.status().code();
+        EXPECT_TRUE(code == ErrorCode::kUnknownFormat || code == ErrorCode::kNewerVersion ||
+                    code == ErrorCode::kCorruptStream || code == ErrorCode::kTruncated)
+            << byte << ":" << bit << " " << view.status().toString();
+      }
+    }
+  }
+}
+
+TEST(Container, ANewerMajorVersionIsRefusedAndANewerMinorIsRead) {
+  const std::vector<uint8_t> stream = someStream();
+  std::vector<uint8_t> file = writeContainer(sixChannelHeader(), stream.data(), stream.size());
+  std::vector<uint8_t> major = file;
+  major[4] = 2;
+  Result<ContainerView> refused = readContainer(major.data(), major.size(), "new.sfw");
+  ASSERT_FALSE(refused.ok());
+  EXPECT_EQ(refused.status().code(), ErrorCode::kNewerVersion);
+  EXPECT_NE(refused.status().message().find("version 2.0"), std::string::npos) << refused.status().message();
+
+  // Version 1.1 with 8 extra header bytes before the checksums: the known fields still read.
+  const std::size_t h = containerHeaderSize(6);
+  std::vector<uint8_t> minor(file.begin(), file.begin() + std::ptrdiff_t(h - 12));
+  for (int k = 0; k < 8; ++k) minor.push_back(uint8_t(0xA0 + k));
+  minor.insert(minor.end(), file.begin() + std::ptrdiff_t(h - 12), file.begin() + std::ptrdiff_t(h - 4));
+  minor[5] = 1;
+  minor[6] = uint8_t(h + 8);
+  minor[7] = 0;
+  const uint32_t crc = crc32(minor.data(), minor.size());
+  for (int k = 0; k < 4; ++k) minor.push_back(uint8_t(crc >> (8 * k)));
+  minor.insert(minor.end(), stream.begin(), stream.end());
+  Result<ContainerView> read = readContainer(minor.data(), minor.size());
+  ASSERT_TRUE(read.ok()) << read.status().toString();
+  EXPECT_EQ(read->header.minor, 1);
+  EXPECT_EQ(read->header.klt_basis, sixChannelHeader().klt_basis);
+  EXPECT_EQ(read->stream_available, stream.size());
+  EXPECT_FALSE(read->truncated);
+}
+
+TEST(Container, RejectsWhatNoEncoderWrites) {
+  EXPECT_EQ(readContainer(reinterpret_cast<const uint8_t*>("PLY\n"), 4).status().code(), ErrorCode::kUnknownFormat);
+  ContainerHeader h = sixChannelHeader();
+  h.scale = -1.0f;
+  const std::vector<uint8_t> stream = someStream();
+  std::vector<uint8_t> file = writeContainer(h, stream.data(), stream.size());
+  EXPECT_EQ(readContainer(file.data(), file.size()).status().code(), ErrorCode::kCorruptStream);
+  h = sixChannelHeader();
+  h.level = 11;
+  file = writeContainer(h, stream.data(), stream.size());
+  EXPECT_EQ(readContainer(file.data(), file.size()).status().code(), ErrorCode::kCorruptStream);
+  // Bytes after the stream are counted and ignored.
+  file = writeContainer(sixChannelHeader(), stream.data(), stream.size());
+  file.push_back(0);
+  Result<ContainerView> view = readContainer(file.data(), file.size());
+  ASSERT_TRUE(view.ok());
+  EXPECT_EQ(view->trailing_bytes, 1u);
+}
+
+}  // namespace
+}  // namespace surfelwave
