@@ -33,6 +33,7 @@ enum class ErrorCode : int {
   // 5xx: compressed streams.
   kCorruptStream = 500,     // a checksum mismatch or a value no encoder writes
   kNewerVersion = 501,      // written by a newer major version of the format
+  kStreamMismatch = 502,    // a stream made for another tree, grid or channel count
 };
 
 // A short stable identifier for a code, e.g. "truncated".

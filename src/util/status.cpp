@@ -22,6 +22,7 @@ const char* errorCodeName(ErrorCode code) {
     case ErrorCode::kDisconnected: return "disconnected";
     case ErrorCode::kCorruptStream: return "corrupt_stream";
     case ErrorCode::kNewerVersion: return "newer_version";
+    case ErrorCode::kStreamMismatch: return "stream_mismatch";
   }
   return "unknown";
 }
