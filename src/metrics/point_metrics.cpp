@@ -1,0 +1,163 @@
+// The MPEG point-cloud metrics with pc_error semantics (ALGORITHMS.md §7, after the MERL/MPEG
+// `pcc_distortion.cpp`): D1 point-to-point and D2 point-to-plane MSE, Hausdorff, and BT.709 YCbCr
+// colour MSE, each directed both ways and made symmetric by the larger MSE; geometry PSNR with the
+// factor 3 of pc_error's getPSNR(mse, peak, 3).
+// Departures: D2 of A → B uses B's own normals (estimated when B has none) instead of normals
+// transferred from the original; colour is taken from the single nearest neighbour (pc_error's
+// optional averaging over equidistant neighbours is not done); the default peak is the reference's
+// bounding-box diagonal (as mmetric), not pc_error's largest nearest-neighbour distance.
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <string>
+
+#include "surfelwave/metrics.h"
+#include "surfelwave/prep.h"
+#include "util/knn.h"
+
+namespace surfelwave {
+namespace {
+
+// Points per reduction block: per-point terms are summed in index order inside a block and the
+// block sums in block order, which fixes the rounding whatever the thread count.
+constexpr std::size_t kBlock = 4096;
+
+struct BlockSums {
+  double d1 = 0.0, d2 = 0.0, hausdorff2 = 0.0, y = 0.0, u = 0.0, v = 0.0;
+};
+
+double geometryPsnr(double mse, double peak) {
+  if (!(mse > 0.0)) return kPsnrCap;
+  return std::min(kPsnrCap, 10.0 * std::log10(3.0 * peak * peak / mse));
+}
+
+double colourPsnr(double mse) {
+  if (std::isnan(mse)) return mse;
+  if (!(mse > 0.0)) return kPsnrCap;
+  return std::min(kPsnrCap, 10.0 * std::log10(1.0 / mse));
+}
+
+// A → B over the points of `a`; `b_normal` empty means "no normals" (D2 = D1), colours are used
+// when both are non-empty.
+DirectedPointMetrics directedMetrics(const std::vector<Eigen::Vector3d>& a, const std::vector<Eigen::Vector3f>& a_color,
+                                     const PointKdTree& b_tree, const std::vector<Eigen::Vector3d>& b,
+                                     const std::vector<Eigen::Vector3d>& b_normal,
+                                     const std::vector<Eigen::Vector3f>& b_color) {
+  const std::size_t n = a.size();
+  const bool colour = !a_color.empty() && !b_color.empty();
+  const std::size_t blocks = (n + kBlock - 1) / kBlock;
+  std::vector<BlockSums> sums(blocks);
+  const auto block_count = static_cast<std::ptrdiff_t>(blocks);
+#pragma omp parallel for schedule(dynamic, 1)
+  for (std::ptrdiff_t blk = 0; blk < block_count; ++blk) {
+    BlockSums s;
+    const std::size_t begin = static_cast<std::size_t>(blk) * kBlock, end = std::min(n, begin + kBlock);
+    for (std::size_t i = begin; i < end; ++i) {
+      uint32_t j = 0;
+      double dist2 = 0.0;
+      b_tree.knn(a[i], 1, &j, &dist2);
+      const Eigen::Vector3d d = a[i] - b[j];
+      const double e1 = d.squaredNorm();
+      double e2 = e1;
+      if (!b_normal.empty()) {
+        const double along = d.dot(b_normal[j]);
+        if (std::isfinite(along)) e2 = along * along;
+      }
+      s.d1 += e1;
+      s.d2 += e2;
+      s.hausdorff2 = std::max(s.hausdorff2, e1);
+      if (colour) {
+        const Eigen::Vector3d c = (a_color[i].cast<double>() - b_color[j].cast<double>());
+        const double dy = 0.2126 * c.x() + 0.7152 * c.y() + 0.0722 * c.z();
+        const double du = -0.1146 * c.x() - 0.3854 * c.y() + 0.5 * c.z();
+        const double dv = 0.5 * c.x() - 0.4542 * c.y() - 0.0458 * c.z();
+        s.y += dy * dy;
+        s.u += du * du;
+        s.v += dv * dv;
+      }
+    }
+    sums[static_cast<std::size_t>(blk)] = s;
+  }
+  BlockSums total;
+  for (const BlockSums& s : sums) {
+    total.d1 += s.d1;
+    total.d2 += s.d2;
+    total.hausdorff2 = std::max(total.hausdorff2, s.hausdorff2);
+    total.y += s.y;
+    total.u += s.u;
+    total.v += s.v;
+  }
+  const double count = static_cast<double>(n);
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  DirectedPointMetrics m;
+  m.d1_mse = total.d1 / count;
+  m.d2_mse = total.d2 / count;
+  m.hausdorff2 = total.hausdorff2;
+  m.y_mse = colour ? total.y / count : nan;
+  m.u_mse = colour ? total.u / count : nan;
+  m.v_mse = colour ? total.v / count : nan;
+  return m;
+}
+
+// The set's normals, or estimated ones in `storage`.
+Result<NormalSource> normalsFor(const SurfelSet& set, std::vector<Eigen::Vector3d>& storage,
+                                const std::vector<Eigen::Vector3d>*& normals) {
+  if (set.hasNormals()) {
+    normals = &set.normal;
+    return NormalSource::kGiven;
+  }
+  normals = &storage;
+  if (set.size() < 3) return NormalSource::kNone;
+  SurfelSet copy;
+  copy.position = set.position;
+  if (Status s = estimateNormals(copy); !s.ok()) return s;
+  storage = std::move(copy.normal);
+  return NormalSource::kEstimated;
+}
+
+}  // namespace
+
+Result<PointMetrics> pointMetrics(const SurfelSet& reference, const SurfelSet& test, const PointMetricsOptions& options) {
+  if (reference.empty() || test.empty())
+    return Status(ErrorCode::kInvalidArgument, std::string("pointMetrics: the ") + (reference.empty() ? "reference" : "test") +
+                                                   " set is empty");
+  if (!reference.consistent() || !test.consistent())
+    return Status(ErrorCode::kInvalidArgument, "pointMetrics: a set has attributes of the wrong length");
+  if (!(options.peak >= 0.0) || !std::isfinite(options.peak))
+    return Status(ErrorCode::kInvalidArgument, "pointMetrics: peak must be a finite number >= 0");
+  PointMetrics m;
+  m.peak = options.peak > 0.0 ? options.peak : boundingBox(reference.position).diagonal();
+  if (!(m.peak > 0.0))
+    return Status(ErrorCode::kInvalidArgument,
+                  "pointMetrics: the reference's bounding box is a single point; give the peak explicitly");
+
+  std::vector<Eigen::Vector3d> ref_storage, test_storage;
+  const std::vector<Eigen::Vector3d>* ref_normals = nullptr;
+  const std::vector<Eigen::Vector3d>* test_normals = nullptr;
+  Result<NormalSource> ref_source = normalsFor(reference, ref_storage, ref_normals);
+  if (!ref_source.ok()) return ref_source.status();
+  Result<NormalSource> test_source = normalsFor(test, test_storage, test_normals);
+  if (!test_source.ok()) return test_source.status();
+  m.reference_normals = *ref_source;
+  m.test_normals = *test_source;
+
+  const PointKdTree ref_tree(reference.position), test_tree(test.position);
+  m.ref_to_test = directedMetrics(reference.position, reference.color, test_tree, test.position, *test_normals, test.color);
+  m.test_to_ref = directedMetrics(test.position, test.color, ref_tree, reference.position, *ref_normals, reference.color);
+
+  const DirectedPointMetrics &a = m.ref_to_test, &b = m.test_to_ref;
+  m.d1_psnr = geometryPsnr(std::max(a.d1_mse, b.d1_mse), m.peak);
+  m.d2_psnr = geometryPsnr(std::max(a.d2_mse, b.d2_mse), m.peak);
+  m.hausdorff = std::sqrt(std::max(a.hausdorff2, b.hausdorff2));
+  m.has_color = reference.hasColors() && test.hasColors();
+  if (m.has_color) {
+    m.y_psnr = colourPsnr(std::max(a.y_mse, b.y_mse));
+    const double u = colourPsnr(std::max(a.u_mse, b.u_mse)), v = colourPsnr(std::max(a.v_mse, b.v_mse));
+    m.yuv_psnr = (6.0 * m.y_psnr + u + v) / 8.0;
+  } else {
+    m.y_psnr = m.yuv_psnr = std::numeric_limits<double>::quiet_NaN();
+  }
+  return m;
+}
+
+}  // namespace surfelwave
