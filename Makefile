@@ -16,9 +16,7 @@ build: deps
 	cmake --build $(BUILD) -j $(JOBS)
 
 demo: build
-	@mkdir -p $(DEMO_DIR)
-	$(BUILD)/surfelwave generate blob $(DEMO_DIR)/blob.ply --count 20000 --seed 7
-	$(BUILD)/surfelwave info $(DEMO_DIR)/blob.ply
+	@bash scripts/demo.sh $(BUILD) $(DEMO_DIR)
 
 test: build
 	cd $(BUILD) && ctest --output-on-failure -j $(JOBS)
@@ -33,10 +31,13 @@ test-sanitize: deps
 FUZZ_SECONDS ?= 60
 fuzz: deps
 	CXX=clang++ cmake -S . -B build-fuzz -DCMAKE_BUILD_TYPE=RelWithDebInfo -DSURFELWAVE_FUZZ=ON -DSURFELWAVE_TESTS=OFF -DSURFELWAVE_BENCH=OFF
-	cmake --build build-fuzz -j $(JOBS) --target fuzz_ply_reader
-	@mkdir -p build-fuzz/corpus-ply
+	cmake --build build-fuzz -j $(JOBS) --target fuzz_ply_reader fuzz_zerotree_decoder fuzz_sfw_decoder
+	@mkdir -p build-fuzz/corpus-ply build-fuzz/corpus-zerotree build-fuzz/corpus-sfw
 	cp fuzz/corpus/ply/* build-fuzz/corpus-ply/
+	cp fuzz/corpus/sfw/* build-fuzz/corpus-sfw/
 	build-fuzz/fuzz/fuzz_ply_reader -max_total_time=$(FUZZ_SECONDS) -max_len=4096 -rss_limit_mb=2048 -print_final_stats=1 build-fuzz/corpus-ply
+	build-fuzz/fuzz/fuzz_zerotree_decoder -max_total_time=$(FUZZ_SECONDS) -max_len=4096 -rss_limit_mb=2048 -print_final_stats=1 build-fuzz/corpus-zerotree
+	build-fuzz/fuzz/fuzz_sfw_decoder -max_total_time=$(FUZZ_SECONDS) -max_len=4096 -rss_limit_mb=2048 -print_final_stats=1 build-fuzz/corpus-sfw
 
 bench: build
 	$(BUILD)/bench/io_bench

@@ -5,12 +5,15 @@
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <string>
 
 #include "json.h"
+#include "surfelwave/codec.h"
 #include "surfelwave/generate.h"
 #include "surfelwave/geodesic.h"
 #include "surfelwave/mapping.h"
+#include "surfelwave/metrics.h"
 #include "surfelwave/io.h"
 #include "surfelwave/prep.h"
 
@@ -343,6 +346,188 @@ int runMap(const MapArgs& a, const OutputOptions& output) {
   return 0;
 }
 
+double peakRssMegabytes() {
+  std::ifstream status("/proc/self/status");
+  std::string line;
+  while (std::getline(status, line))
+    if (line.rfind("VmHWM:", 0) == 0) return std::stod(line.substr(6)) / 1024.0;
+  return 0.0;
+}
+
+JsonObject stagesJson(const std::vector<sw::StageTime>& stages) {
+  JsonObject j;
+  for (const sw::StageTime& t : stages) j.add(t.stage, t.ms);
+  return j;
+}
+
+struct CompressArgs {
+  std::string in, out;
+  double bpp = 0.0;
+  std::size_t bytes = 0;
+  std::size_t refs = 100;
+  double color_weight = 0.1;
+  bool no_color = false;
+  int level_offset = 0;
+  bool json = false;
+};
+
+int runCompress(const CompressArgs& a) {
+  const auto start = std::chrono::steady_clock::now();
+  sw::ReadReport read;
+  sw::Result<sw::SurfelSet> surfels = sw::loadSurfels(a.in, &read);
+  if (!surfels.ok()) return fail(surfels.status());
+  printWarnings(read);
+  sw::CompressOptions options;
+  options.bits_per_surfel = a.bpp;
+  options.bytes = a.bytes;
+  options.color = !a.no_color;
+  options.color_weight = a.color_weight;
+  options.level_offset = a.level_offset;
+  options.mapping.references = a.refs;
+  options.progress = [](const std::string& stage, double fraction) {
+    std::fprintf(stderr, "surfelwave: [%3.0f%%] %s\n", 100.0 * fraction, stage.c_str());
+  };
+  sw::CompressReport report;
+  sw::Result<std::vector<uint8_t>> file = sw::compress(*surfels, options, &report);
+  if (!file.ok()) return fail(file.status());
+  if (sw::Status s = sw::writeFileAtomic(a.out, std::string(file->begin(), file->end())); !s.ok()) return fail(s);
+  const double ms = millisecondsSince(start);
+  if (a.json) {
+    JsonObject j;
+    j.add("surfels_in", report.surfels_in)
+        .add("level", report.level)
+        .add("grid_vertices", report.grid_vertices)
+        .add("channels", report.channels)
+        .add("bytes", report.bytes)
+        .add("header_bytes", report.header_bytes)
+        .add("bits_per_surfel", report.bits_per_surfel)
+        .add("planes", report.planes)
+        .add("mapping_error_rms", report.mapping.mapping_error_rms)
+        .add("folded_fraction", report.mapping.folded_fraction)
+        .add("resample_fallback", report.resample_fallback)
+        .add("stages", stagesJson(report.stages))
+        .add("ms", ms)
+        .add("peak_rss_mb", peakRssMegabytes());
+    std::printf("%s\n", j.str().c_str());
+  } else {
+    std::fprintf(stderr, "surfelwave: %zu surfels -> %zu bytes (%.4f bits per surfel, grid level %d), %.0f ms\n",
+                 report.surfels_in, report.bytes, report.bits_per_surfel, report.level, ms);
+  }
+  return 0;
+}
+
+struct DecompressArgs {
+  std::string in, out, mesh_out;
+  std::size_t max_bytes = 0;
+  int level = -1;
+};
+
+int runDecompress(const DecompressArgs& a, const OutputOptions& output) {
+  const auto start = std::chrono::steady_clock::now();
+  if (sw::Status s = checkPlyOutput(a.out); !s.ok()) return fail(s);
+  if (!a.mesh_out.empty())
+    if (sw::Status s = checkPlyOutput(a.mesh_out); !s.ok()) return fail(s);
+  sw::Result<std::string> bytes = sw::readFile(a.in);
+  if (!bytes.ok()) return fail(bytes.status());
+  sw::DecompressOptions options;
+  if (a.max_bytes > 0) options.max_bytes = a.max_bytes;
+  options.level = a.level;
+  sw::DecompressReport report;
+  sw::Result<sw::DecodedSurface> decoded =
+      sw::decompress(reinterpret_cast<const uint8_t*>(bytes->data()), bytes->size(), options, &report);
+  if (!decoded.ok()) return fail(sw::Status(decoded.status().code(), a.in + ": " + decoded.status().message()));
+  if (sw::Status s = sw::writePly(a.out, decoded->surfels, output.ply()); !s.ok()) return fail(s);
+  if (!a.mesh_out.empty())
+    if (sw::Status s = sw::writePlyMesh(a.mesh_out, decoded->mesh.vertices, decoded->mesh.triangles, output.ply()); !s.ok()) return fail(s);
+  const double ms = millisecondsSince(start);
+  if (output.json) {
+    JsonObject j;
+    j.add("surfels_out", decoded->surfels.size())
+        .add("surfels_in", report.surfels_in)
+        .add("coded_level", report.coded_level)
+        .add("level", report.level)
+        .add("bytes_read", report.bytes_read)
+        .add("truncated", report.truncated)
+        .add("complete", report.complete)
+        .add("planes_completed", report.planes_completed)
+        .add("stages", stagesJson(report.stages))
+        .add("ms", ms)
+        .add("peak_rss_mb", peakRssMegabytes());
+    std::printf("%s\n", j.str().c_str());
+  } else {
+    std::fprintf(stderr, "surfelwave: decoded %zu bytes%s -> %zu surfels (level %d) in %.0f ms\n", report.bytes_read,
+                 report.truncated ? " (a cut stream: coarser surface)" : "", decoded->surfels.size(), report.level, ms);
+  }
+  return 0;
+}
+
+struct ErrorArgs {
+  std::string ref, test, per_point;
+  double peak = 0.0;
+  bool json = false;
+};
+
+// `error REF TEST`: the paper's MLS E_RMS plus the pc_error metrics of TEST against REF.
+int runError(const ErrorArgs& a) {
+  const auto start = std::chrono::steady_clock::now();
+  if (!a.per_point.empty())
+    if (sw::Status s = checkPlyOutput(a.per_point); !s.ok()) return fail(s);
+  sw::ReadReport ref_read, test_read;
+  sw::Result<sw::SurfelSet> ref = sw::loadSurfels(a.ref, &ref_read);
+  if (!ref.ok()) return fail(ref.status());
+  sw::Result<sw::SurfelSet> test = sw::loadSurfels(a.test, &test_read);
+  if (!test.ok()) return fail(test.status());
+  printWarnings(ref_read);
+  printWarnings(test_read);
+  sw::Result<sw::PointMetrics> points = sw::pointMetrics(*ref, *test, {.peak = a.peak});
+  if (!points.ok()) return fail(points.status());
+  sw::Result<sw::MlsError> mls = sw::mlsError(*ref, *test);
+  if (!mls.ok()) return fail(mls.status());
+  const double d_bb = mls->d_bb;
+  if (!a.per_point.empty()) {
+    std::vector<double> error(mls->per_point_test);
+    for (double& e : error) e /= d_bb;
+    test->setExtra({"error", sw::ScalarType::kFloat32, std::move(error)});
+    if (sw::Status s = sw::writePly(a.per_point, *test); !s.ok()) return fail(s);
+  }
+  const double ms = millisecondsSince(start);
+  if (a.json) {
+    JsonObject j;
+    j.add("e_rms_dbb", mls->e_rms)
+        .add("d1_psnr", points->d1_psnr)
+        .add("d2_psnr", points->d2_psnr)
+        .add("hausdorff_dbb", points->hausdorff / d_bb)
+        .add("y_psnr", points->y_psnr)
+        .add("yuv_psnr", points->yuv_psnr)
+        .add("peak", points->peak)
+        .add("d_bb", d_bb)
+        .add("mls_ref_to_test", mls->ref_to_test)
+        .add("mls_test_to_ref", mls->test_to_ref)
+        .add("ms", ms);
+    std::printf("%s\n", j.str().c_str());
+    return 0;
+  }
+  std::fprintf(stderr, "surfelwave: %s (%zu surfels) against reference %s (%zu surfels)\n", a.test.c_str(), test->size(),
+               a.ref.c_str(), ref->size());
+  std::fprintf(stderr, "  E_RMS (MLS)   %.6g d_bb  (%.2f dB; ref->test %.6g, test->ref %.6g; d_bb %.6g%s)\n", mls->e_rms,
+               mls->psnr, mls->ref_to_test, mls->test_to_ref, d_bb,
+               mls->d_bb_from_reference ? ", boxes disjoint: reference's diagonal" : ", boxes' intersection");
+  std::fprintf(stderr, "  D1 PSNR       %.2f dB  (peak %.6g, 10 log10(3 p^2 / MSE), MSE %.6g)\n", points->d1_psnr,
+               points->peak, std::max(points->ref_to_test.d1_mse, points->test_to_ref.d1_mse));
+  std::fprintf(stderr, "  D2 PSNR       %.2f dB  (peak %.6g, MSE %.6g)\n", points->d2_psnr, points->peak,
+               std::max(points->ref_to_test.d2_mse, points->test_to_ref.d2_mse));
+  std::fprintf(stderr, "  Hausdorff     %.6g  (%.6g d_bb)\n", points->hausdorff, points->hausdorff / d_bb);
+  if (points->has_color)
+    std::fprintf(stderr, "  Y-PSNR        %.2f dB  (YUV %.2f dB)\n", points->y_psnr, points->yuv_psnr);
+  else
+    std::fprintf(stderr, "  Y-PSNR        -  (%s has no colour)\n", ref->hasColors() ? "the test" : "the reference");
+  if (mls->not_converged || mls->isolated)
+    std::fprintf(stderr, "  MLS           %zu projections not converged, %zu with no sample within 3h\n",
+                 mls->not_converged, mls->isolated);
+  std::fprintf(stderr, "  time          %.0f ms\n", ms);
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -409,6 +594,44 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"fitted", "farthest-pair", "median"}));
   output.addTo(map);
 
+  CompressArgs comp;
+  CLI::App* compress = app.add_subcommand("compress", "Compress a genus-0 surfel set or mesh to a .sfw stream");
+  compress->add_option("in", comp.in, "Input surfels or mesh")->required();
+  compress->add_option("out", comp.out, "Output .sfw")->required();
+  CLI::Option* bpp_option = compress->add_option("--bpp", comp.bpp, "Bits per input surfel (file size, header included)")
+                                ->check(CLI::PositiveNumber);
+  compress->add_option("--bytes", comp.bytes, "File size in bytes, header included")
+      ->check(CLI::PositiveNumber)
+      ->excludes(bpp_option);
+  compress->add_option("--refs", comp.refs, "Reference surfels of the spherical map")->default_val(100)->check(CLI::Range(3, 100000));
+  compress->add_option("--color-weight", comp.color_weight, "Weight of colour (0..1) against geometry (/ d_bb)")
+      ->default_val(0.1)
+      ->check(CLI::PositiveNumber);
+  compress->add_flag("--no-color", comp.no_color, "Code the geometry only");
+  compress->add_option("--level-offset", comp.level_offset, "Grid level relative to the first with more vertices than surfels")
+      ->default_val(0)
+      ->check(CLI::Range(-3, 3));
+  compress->add_flag("--json", comp.json, "Print a JSON report on stdout");
+
+  DecompressArgs decomp;
+  CLI::App* decompress = app.add_subcommand("decompress", "Decode a .sfw stream (or any prefix of one) to surfels");
+  decompress->add_option("in", decomp.in, "Input .sfw")->required();
+  decompress->add_option("out", decomp.out, "Output .ply: one surfel per grid vertex")->required();
+  decompress->add_option("--max-bytes", decomp.max_bytes, "Decode only this prefix of the file")->check(CLI::PositiveNumber);
+  decompress->add_option("--level", decomp.level, "Output grid level (above the coded level: butterfly refinement)")
+      ->check(CLI::Range(0, 10));
+  decompress->add_option("--mesh", decomp.mesh_out, "Also write the decoded surface as a triangle mesh .ply");
+  output.addTo(decompress);
+
+  ErrorArgs error_args;
+  CLI::App* error = app.add_subcommand("error", "Error of TEST against REF: MLS E_RMS (paper), D1/D2 PSNR, Hausdorff, Y-PSNR");
+  error->add_option("ref", error_args.ref, "Reference surfels or mesh")->required();
+  error->add_option("test", error_args.test, "Test (e.g. decoded) surfels or mesh")->required();
+  error->add_option("--peak", error_args.peak, "Peak p of the D1/D2 PSNR, input units (default: reference box diagonal)")
+      ->check(CLI::NonNegativeNumber);
+  error->add_option("--per-point", error_args.per_point, "Output .ply: TEST with a float 'error' (MLS distance, d_bb units)");
+  error->add_flag("--json", error_args.json, "Print JSON on stdout");
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -422,5 +645,8 @@ int main(int argc, char** argv) {
   if (convert->parsed()) return runConvert(in, out, texture, output);
   if (geodesic->parsed()) return runGeodesic(geo, output);
   if (map->parsed()) return runMap(map_args, output);
+  if (compress->parsed()) return runCompress(comp);
+  if (decompress->parsed()) return runDecompress(decomp, output);
+  if (error->parsed()) return runError(error_args);
   return kExitUsage;
 }

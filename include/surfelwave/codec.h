@@ -1,0 +1,84 @@
+// compress / decompress: the whole codec (Darom et al. 2006, §4). Encoder: surfels → spherical
+// map → icosphere grid signal → KLT → lifted butterfly wavelets → embedded zerotree stream in a
+// .sfw container (docs/FORMAT.md). Decoder: any prefix of a .sfw → one surfel per grid vertex.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <functional>
+#include <limits>
+#include <string>
+#include <vector>
+
+#include "surfelwave/io.h"
+#include "surfelwave/mapping.h"
+#include "surfelwave/status.h"
+#include "surfelwave/surfel_set.h"
+
+namespace surfelwave {
+
+// Called with a stage name and the fraction of the whole job done, from the calling thread.
+using ProgressCallback = std::function<void(const std::string& stage, double fraction)>;
+
+struct CompressOptions {
+  // The rate: a file of at most `bytes` bytes (0: no limit); when bits_per_surfel > 0 the limit is
+  // floor(bits_per_surfel · N / 8) bytes instead. Without a limit the stream runs to `precision`.
+  std::size_t bytes = 0;
+  double bits_per_surfel = 0.0;
+  double precision = 1e-7;  // finest coded threshold, in d_bb units (weighted domain)
+  bool color = true;          // code the colour when the input has it
+  double color_weight = 0.1;  // colour (0..1) is coded as color × color_weight against geometry ÷ d_bb
+  int level_offset = 0;       // grid level = the first level with more vertices than surfels, plus this
+  MappingOptions mapping;
+  ProgressCallback progress;
+};
+
+struct StageTime {
+  std::string stage;
+  double ms = 0.0;
+};
+
+struct CompressReport {
+  std::size_t surfels_in = 0;
+  int level = 0;
+  std::size_t grid_vertices = 0;
+  int channels = 0;
+  MappingReport mapping;
+  std::size_t resample_fallback = 0;  // grid vertices outside every Shepard radius
+  std::size_t header_bytes = 0;
+  std::size_t stream_bytes = 0;
+  std::size_t bytes = 0;
+  double bits_per_surfel = 0.0;
+  int planes = 0;
+  std::vector<StageTime> stages;
+};
+
+// Needs one connected genus-0 surface (kDisconnected otherwise); estimates missing normals and radii.
+Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOptions& options = {},
+                                      CompressReport* report = nullptr);
+
+struct DecompressOptions {
+  std::size_t max_bytes = std::numeric_limits<std::size_t>::max();  // decode only this prefix of the file
+  int level = -1;  // output grid level; above the coded level the surface is refined by butterfly subdivision
+};
+
+struct DecompressReport {
+  int coded_level = 0;
+  int level = 0;
+  std::size_t surfels_in = 0;       // of the original input, as the header says
+  std::size_t bytes_read = 0;       // of the file, header included
+  bool truncated = false;           // the stream was cut: a coarser surface, the checksum not verified
+  bool complete = false;            // every coded bit-plane was decoded
+  int planes_completed = 0;
+  std::vector<StageTime> stages;
+};
+
+struct DecodedSurface {
+  SurfelSet surfels;  // one per grid vertex: position, normal (from the grid mesh), radius, colour if coded
+  Mesh mesh;          // the same vertices with the icosphere triangles, oriented outward
+};
+
+Result<DecodedSurface> decompress(const uint8_t* data, std::size_t size, const DecompressOptions& options = {},
+                                  DecompressReport* report = nullptr);
+
+}  // namespace surfelwave

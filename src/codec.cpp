@@ -1,0 +1,263 @@
+// The codec in stage order (Darom et al. 2006, §4; docs/FORMAT.md for the bytes). Departures from
+// the paper: the map is made fold-free before resampling (ALGORITHMS.md §10.3), the coefficients
+// are weighted by their basis norms so that one threshold sequence allocates bits across levels
+// and channels (§2.6, §10.2), and the stream is embedded and cut at an exact byte budget.
+#include "surfelwave/codec.h"
+
+#include <Eigen/LU>
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+
+#include "coding/container.h"
+#include "coding/zerotree.h"
+#include "sphere/icosphere.h"
+#include "sphere/resample.h"
+#include "surfelwave/prep.h"
+#include "transform/klt.h"
+#include "transform/spherical_wavelet.h"
+
+namespace surfelwave {
+namespace {
+
+// Times consecutive stages into a report and tells the progress callback where the job is.
+class StageClock {
+ public:
+  StageClock(std::vector<StageTime>& out, ProgressCallback progress) : out_(out), progress_(std::move(progress)) {}
+  void begin(const std::string& stage, double fraction) {
+    finish();
+    stage_ = stage;
+    start_ = std::chrono::steady_clock::now();
+    if (progress_) progress_(stage, fraction);
+  }
+  void finish() {
+    if (stage_.empty()) return;
+    out_.push_back({stage_, std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start_).count()});
+    stage_.clear();
+  }
+
+ private:
+  std::vector<StageTime>& out_;
+  ProgressCallback progress_;
+  std::string stage_;
+  std::chrono::steady_clock::time_point start_;
+};
+
+int gridLevelFor(std::size_t surfels, int offset) {
+  int j = 0;
+  while (j < kMaxLevel && Icosphere::vertexCount(j) <= surfels) ++j;
+  return std::clamp(j + offset, 1, kMaxLevel);
+}
+
+// The KLT as the file stores it: the basis rounded to multiples of 2^-14, the mean to float. The
+// encoder applies exactly the stored matrix, the decoder its inverse.
+void quantiseKlt(const Klt& klt, ContainerHeader& header) {
+  const Eigen::Index c = klt.basis.rows();
+  header.klt_mean.resize(std::size_t(c));
+  header.klt_basis.resize(std::size_t(c * c));
+  for (Eigen::Index r = 0; r < c; ++r) {
+    header.klt_mean[std::size_t(r)] = float(klt.mean[r]);
+    for (Eigen::Index k = 0; k < c; ++k)
+      header.klt_basis[std::size_t(r * c + k)] =
+          int16_t(std::clamp(std::lround(klt.basis(r, k) * 16384.0), -32767L, 32767L));
+  }
+}
+
+// Interpolating butterfly subdivision from level `from` to the sphere's level (the predict step of
+// the inverse transform with zero details and no update, so the coded vertices keep their values).
+void butterflyRefine(const Icosphere& sphere, int from, Eigen::MatrixXd& signal) {
+  for (int j = from; j < sphere.level(); ++j) {
+    const std::span<const OddVertexStencil> stencils = sphere.stencils(j);
+    const Eigen::Index first = Eigen::Index(Icosphere::vertexCount(j));
+#pragma omp parallel for schedule(static)
+    for (std::ptrdiff_t k = 0; k < std::ptrdiff_t(stencils.size()); ++k) {
+      const OddVertexStencil& s = stencils[std::size_t(k)];
+      signal.row(first + k) = 0.5 * (signal.row(s.v0) + signal.row(s.v1)) + 0.125 * (signal.row(s.f0) + signal.row(s.f1)) -
+                              0.0625 * (signal.row(s.w[0]) + signal.row(s.w[1]) + signal.row(s.w[2]) + signal.row(s.w[3]));
+    }
+  }
+}
+
+Eigen::RowVectorXd headerMean(const ContainerHeader& header) {
+  Eigen::RowVectorXd mean(header.channels());
+  for (int k = 0; k < header.channels(); ++k) mean[k] = header.klt_mean[std::size_t(k)];
+  return mean;
+}
+
+}  // namespace
+
+Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOptions& options,
+                                      CompressReport* report) {
+  CompressReport local;
+  CompressReport& r = report ? *report : local;
+  r = CompressReport{};
+  StageClock clock(r.stages, options.progress);
+  const std::size_t n = surfels.size();
+  if (n < 32) return Status(ErrorCode::kInvalidArgument, "compress: needs at least 32 surfels, got " + std::to_string(n));
+  r.surfels_in = n;
+
+  clock.begin("attributes", 0.0);
+  SurfelSet work = surfels;
+  if (!work.hasNormals() || !work.hasRadii()) {
+    if (Status s = completeAttributes(work); !s.ok()) return s;
+  }
+  Eigen::Vector3d lo = work.position[0], hi = work.position[0];
+  for (const Eigen::Vector3d& p : work.position) {
+    lo = lo.cwiseMin(p);
+    hi = hi.cwiseMax(p);
+  }
+  ContainerHeader header;
+  header.surfel_count = uint32_t(n);
+  header.center = (0.5 * (lo + hi)).cast<float>();
+  header.scale = float((hi - lo).norm());
+  if (!(header.scale > 0.0f)) return Status(ErrorCode::kInvalidArgument, "compress: all surfels are at one point");
+  const bool with_color = options.color && work.hasColors();
+  header.layout = uint8_t(kLayoutGeometry | (with_color ? kLayoutColor : 0));
+  header.color_weight = float(options.color_weight);
+  const int channels = header.channels();
+  r.channels = channels;
+
+  clock.begin("map", 0.05);
+  Result<SphereMap> map = mapToSphere(work, options.mapping, &r.mapping);
+  if (!map.ok()) return map.status();
+
+  clock.begin("resample", 0.8);
+  const int level = gridLevelFor(n, options.level_offset);
+  header.level = uint8_t(level);
+  r.level = level;
+  const std::shared_ptr<const Icosphere> grid = Icosphere::get(level);
+  r.grid_vertices = grid->vertices().size();
+  Eigen::MatrixXd values(Eigen::Index(n), channels);
+  const Eigen::Vector3d center = header.center.cast<double>();
+  const double inv_scale = 1.0 / double(header.scale);
+  for (std::size_t i = 0; i < n; ++i) {
+    const Eigen::Index row = Eigen::Index(i);
+    values.block<1, 3>(row, 0) = ((work.position[i] - center) * inv_scale).transpose();
+    if (with_color) values.block<1, 3>(row, 3) = (work.color[i].cast<double>() * double(header.color_weight)).transpose();
+  }
+  ResampleReport resample_report;
+  Result<Eigen::MatrixXd> signal = resampleOnSphere(map->sphere, values, grid->vertices(), {}, &resample_report);
+  if (!signal.ok()) return signal.status();
+  r.resample_fallback = resample_report.fallback_targets;
+
+  clock.begin("transform", 0.85);
+  const std::shared_ptr<const SphericalWavelet> wavelet = SphericalWavelet::get(level);
+  quantiseKlt(fitKlt(*signal, wavelet->integrals(level)), header);
+  Eigen::MatrixXd coefficients = (signal->rowwise() - headerMean(header)) * header.kltBasis();
+  wavelet->forward(coefficients);
+  const std::vector<double>& norms = wavelet->basisNorms();
+  for (Eigen::Index i = 0; i < coefficients.rows(); ++i) coefficients.row(i) *= norms[std::size_t(i)];
+
+  clock.begin("code", 0.9);
+  r.header_bytes = containerHeaderSize(channels);
+  std::size_t limit = options.bytes;
+  if (options.bits_per_surfel > 0.0) limit = std::size_t(std::floor(options.bits_per_surfel * double(n) / 8.0));
+  ZerotreeEncodeOptions coder;
+  coder.lowest_threshold = options.precision;
+  if (limit > 0) {
+    if (limit <= r.header_bytes)
+      return Status(ErrorCode::kInvalidArgument, "compress: a budget of " + std::to_string(limit) +
+                                                     " bytes does not hold the " + std::to_string(r.header_bytes) +
+                                                     "-byte header");
+    coder.byte_budget = limit - r.header_bytes;
+  }
+  ZerotreeStats stats;
+  const std::vector<uint8_t> stream = encodeZerotree(coefficients, buildCoefficientTree(*grid), coder, &stats);
+  std::vector<uint8_t> file = writeContainer(header, stream.data(), stream.size());
+  r.stream_bytes = stream.size();
+  r.bytes = file.size();
+  r.bits_per_surfel = 8.0 * double(file.size()) / double(n);
+  r.planes = stats.planes;
+  clock.finish();
+  if (options.progress) options.progress("done", 1.0);
+  return file;
+}
+
+Result<DecodedSurface> decompress(const uint8_t* data, std::size_t size, const DecompressOptions& options,
+                                  DecompressReport* report) {
+  DecompressReport local;
+  DecompressReport& r = report ? *report : local;
+  r = DecompressReport{};
+  StageClock clock(r.stages, nullptr);
+  clock.begin("decode", 0.0);
+  size = std::min(size, options.max_bytes);
+  Result<ContainerView> view = readContainer(data, size);
+  if (!view.ok()) return view.status();
+  const ContainerHeader& header = view->header;
+  const int coded_level = header.level;
+  const int level = options.level < 0 ? coded_level : options.level;
+  if (level > kMaxLevel)
+    return Status(ErrorCode::kInvalidArgument, "decompress: level " + std::to_string(level) + " exceeds " +
+                                                   std::to_string(kMaxLevel));
+  r.coded_level = coded_level;
+  r.level = level;
+  r.surfels_in = header.surfel_count;
+  r.truncated = view->truncated;
+  r.bytes_read = containerHeaderSize(header.channels()) + view->stream_available;
+  const int channels = header.channels();
+  const std::shared_ptr<const Icosphere> coded_grid = Icosphere::get(coded_level);
+  Result<ZerotreeDecoded> decoded =
+      decodeZerotree(view->stream, view->stream_available, buildCoefficientTree(*coded_grid), channels);
+  if (!decoded.ok()) {
+    if (decoded.status().code() == ErrorCode::kTruncated)
+      return Status(ErrorCode::kTruncated, "cut before the first coefficient (" + decoded.status().message() + ")");
+    return decoded.status();
+  }
+  r.complete = decoded->complete;
+  r.planes_completed = decoded->planes_completed;
+
+  clock.begin("transform", 0.5);
+  const std::shared_ptr<const SphericalWavelet> coded_wavelet = SphericalWavelet::get(coded_level);
+  Eigen::MatrixXd& coded = decoded->coefficients;
+  const std::vector<double>& norms = coded_wavelet->basisNorms();
+  for (Eigen::Index i = 0; i < coded.rows(); ++i) coded.row(i) /= norms[std::size_t(i)];
+  Eigen::MatrixXd signal;
+  if (level <= coded_level) {
+    coded_wavelet->inverse(coded, level);
+    signal = coded.topRows(Eigen::Index(Icosphere::vertexCount(level)));
+  } else {
+    coded_wavelet->inverse(coded);
+    signal = Eigen::MatrixXd::Zero(Eigen::Index(Icosphere::vertexCount(level)), channels);
+    signal.topRows(coded.rows()) = coded;
+    butterflyRefine(*Icosphere::get(level), coded_level, signal);
+  }
+  const Eigen::MatrixXd inverse_basis = header.kltBasis().fullPivLu().inverse();
+  signal = (signal * inverse_basis).rowwise() + headerMean(header);
+
+  clock.begin("resurfel", 0.8);
+  DecodedSurface out;
+  SurfelSet& vertices = out.mesh.vertices;
+  const std::size_t v = std::size_t(signal.rows());
+  const Eigen::Vector3d center = header.center.cast<double>();
+  vertices.position.resize(v);
+  for (std::size_t i = 0; i < v; ++i)
+    vertices.position[i] = center + double(header.scale) * signal.block<1, 3>(Eigen::Index(i), 0).transpose();
+  if (header.layout & kLayoutColor) {
+    vertices.color.resize(v);
+    const double inv_weight = 1.0 / double(header.color_weight);
+    for (std::size_t i = 0; i < v; ++i)
+      vertices.color[i] =
+          (signal.block<1, 3>(Eigen::Index(i), 3).transpose() * inv_weight).cwiseMax(0.0).cwiseMin(1.0).cast<float>();
+  }
+  // The icosphere triangles are counter-clockwise on the sphere; a map that mirrors the surface
+  // as a whole turns them inward, which the sign of the enclosed volume reveals.
+  const auto& triangles = Icosphere::get(level)->triangles(level);
+  double volume = 0.0;
+  for (const auto& t : triangles)
+    volume += vertices.position[std::size_t(t[0])].dot(
+        vertices.position[std::size_t(t[1])].cross(vertices.position[std::size_t(t[2])]));
+  out.mesh.triangles.reserve(triangles.size());
+  for (const auto& t : triangles) {
+    if (volume >= 0.0)
+      out.mesh.triangles.push_back({uint32_t(t[0]), uint32_t(t[1]), uint32_t(t[2])});
+    else
+      out.mesh.triangles.push_back({uint32_t(t[0]), uint32_t(t[2]), uint32_t(t[1])});
+  }
+  Result<SurfelSet> surfels = meshToSurfels(out.mesh);
+  if (!surfels.ok()) return surfels.status();
+  out.surfels = std::move(*surfels);
+  clock.finish();
+  return out;
+}
+
+}  // namespace surfelwave

@@ -1,0 +1,132 @@
+// `surfelwave error` as a user runs it: JSON values for identical and offset inputs, the per-point
+// PLY, the human summary, and a missing input.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <sys/wait.h>
+
+#include "surfelwave/io.h"
+
+namespace surfelwave {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct ErrorRun {
+  int exit_code;
+  std::string out;
+  std::string err;
+};
+
+fs::path scratch() {
+  fs::path dir = fs::path(SURFELWAVE_TEST_TMP) / "cli-error";
+  fs::create_directories(dir);
+  return dir;
+}
+
+std::string slurp(const fs::path& path) {
+  std::ifstream in(path);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+ErrorRun run(const std::string& args) {
+  const std::string test = ::testing::UnitTest::GetInstance()->current_test_info()->name();
+  const fs::path out = scratch() / (test + ".stdout"), err = scratch() / (test + ".stderr");
+  const std::string command = std::string(SURFELWAVE_CLI) + " " + args + " >" + out.string() + " 2>" + err.string();
+  const int status = std::system(command.c_str());
+  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, slurp(out), slurp(err)};
+}
+
+// The number after "key": in a flat JSON object; NaN when absent or null.
+double jsonNumber(const std::string& json, const std::string& key) {
+  const std::string tag = "\"" + key + "\": ";
+  const std::size_t at = json.find(tag);
+  if (at == std::string::npos) return std::nan("");
+  const char* begin = json.c_str() + at + tag.size();
+  char* end = nullptr;
+  const double value = std::strtod(begin, &end);
+  return end == begin ? std::nan("") : value;
+}
+
+TEST(CliError, FileAgainstItselfIsZeroWithTheCappedPsnr) {
+  const fs::path path = scratch() / "self.ply";
+  ASSERT_EQ(run("generate sphere " + path.string() + " --count 2000 --seed 3").exit_code, 0);
+  ErrorRun r = run("error " + path.string() + " " + path.string() + " --json");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  // Point metrics are exact: every nearest neighbour is the point itself.
+  for (const char* key : {"\"d1_psnr\": 999.99,", "\"d2_psnr\": 999.99,", "\"hausdorff_dbb\": 0,", "\"y_psnr\": 999.99,",
+                          "\"yuv_psnr\": 999.99,", "\"ms\": "})
+    EXPECT_NE(r.out.find(key), std::string::npos) << key << " in " << r.out;
+  // The MLS error is zero up to the projection's stopping tolerance (1e-6·h, h ≈ 0.15 here).
+  const double d_bb = jsonNumber(r.out, "d_bb");
+  EXPECT_GE(jsonNumber(r.out, "e_rms_dbb"), 0.0) << r.out;
+  EXPECT_LT(jsonNumber(r.out, "e_rms_dbb"), 1e-6) << r.out;
+  for (const char* key : {"mls_ref_to_test", "mls_test_to_ref"}) EXPECT_LT(jsonNumber(r.out, key), 1e-6 * d_bb) << key;
+  EXPECT_NEAR(d_bb, 2.0 * std::sqrt(3.0), 0.01);  // the unit sphere's box
+  EXPECT_NEAR(jsonNumber(r.out, "peak"), d_bb, 1e-6);
+}
+
+TEST(CliError, OffsetCopyPrintsTheOffset) {
+  const fs::path ref_path = scratch() / "ref.ply", test_path = scratch() / "offset.ply", per_point = scratch() / "per-point.ply";
+  ASSERT_EQ(run("generate sphere " + ref_path.string() + " --count 3000 --seed 4").exit_code, 0);
+  Result<Mesh> ref = readPly(ref_path.string());
+  ASSERT_TRUE(ref.ok());
+  const double delta = 0.004;
+  SurfelSet offset = ref->vertices;
+  for (std::size_t i = 0; i < offset.size(); ++i) offset.position[i] += delta * offset.normal[i];
+  PlyWriteOptions doubles;
+  doubles.precision = PositionPrecision::kDouble;
+  ASSERT_TRUE(writePly(test_path.string(), offset, doubles).ok());
+
+  ErrorRun r = run("error " + ref_path.string() + " " + test_path.string() + " --json --per-point " + per_point.string());
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const double d_bb = jsonNumber(r.out, "d_bb");
+  EXPECT_NEAR(jsonNumber(r.out, "mls_ref_to_test"), delta, 0.03 * delta) << r.out;
+  EXPECT_NEAR(jsonNumber(r.out, "mls_test_to_ref"), delta, 0.03 * delta) << r.out;
+  EXPECT_NEAR(jsonNumber(r.out, "e_rms_dbb") * d_bb, delta, 0.03 * delta) << r.out;
+  // Every nearest neighbour is the point's own offset copy: D1 = D2 = δ², Hausdorff = δ.
+  const double peak = jsonNumber(r.out, "peak");
+  EXPECT_NEAR(jsonNumber(r.out, "d1_psnr"), 10.0 * std::log10(3.0 * peak * peak / (delta * delta)), 0.01) << r.out;
+  EXPECT_NEAR(jsonNumber(r.out, "hausdorff_dbb") * d_bb, delta, 1e-6) << r.out;
+  EXPECT_EQ(jsonNumber(r.out, "y_psnr"), 999.99);  // colours copied unchanged
+
+  Result<Mesh> written = readPly(per_point.string());
+  ASSERT_TRUE(written.ok()) << written.status().toString();
+  const ExtraProperty* error = written->vertices.findExtra("error");
+  ASSERT_NE(error, nullptr);
+  EXPECT_EQ(error->type, ScalarType::kFloat32);
+  ASSERT_EQ(error->values.size(), offset.size());
+  double sum2 = 0.0;
+  for (double e : error->values) sum2 += e * e;
+  EXPECT_NEAR(std::sqrt(sum2 / static_cast<double>(error->values.size())), jsonNumber(r.out, "e_rms_dbb"), 1e-6);
+
+  ErrorRun human = run("error " + ref_path.string() + " " + test_path.string() + " --peak 2");
+  ASSERT_EQ(human.exit_code, 0) << human.err;
+  EXPECT_TRUE(human.out.empty()) << human.out;
+  for (const char* text : {"E_RMS", "d_bb", "D1 PSNR", "D2 PSNR", "peak 2", "Hausdorff", "Y-PSNR"})
+    EXPECT_NE(human.err.find(text), std::string::npos) << text << " in " << human.err;
+}
+
+TEST(CliError, MissingFileExitsWithOneAndNamesIt) {
+  const fs::path path = scratch() / "present.ply";
+  ASSERT_EQ(run("generate sphere " + path.string() + " --count 200").exit_code, 0);
+  ErrorRun r = run("error /nonexistent/reference.ply " + path.string());
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("/nonexistent/reference.ply"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("file_not_found"), std::string::npos) << r.err;
+  ErrorRun t = run("error " + path.string() + " /nonexistent/test.ply --json");
+  EXPECT_EQ(t.exit_code, 1);
+  EXPECT_NE(t.err.find("/nonexistent/test.ply"), std::string::npos) << t.err;
+  EXPECT_TRUE(t.out.empty()) << t.out;
+  EXPECT_EQ(run("error " + path.string()).exit_code, 2);
+}
+
+}  // namespace
+}  // namespace surfelwave

@@ -1,0 +1,163 @@
+#include "surfelwave/codec.h"
+
+#include <gtest/gtest.h>
+#include <omp.h>
+
+#include <cmath>
+#include <cstring>
+
+#include "surfelwave/generate.h"
+#include "surfelwave/prep.h"
+#include "util/knn.h"
+
+namespace surfelwave {
+namespace {
+
+// A bumpy coloured genus-0 surface, small enough that the whole codec runs in a second.
+const SurfelSet& blob() {
+  static const SurfelSet surfels = [] {
+    Result<Mesh> mesh = generateMesh("blob", 64);
+    EXPECT_TRUE(mesh.ok());
+    SurfelizeOptions options;
+    options.count = 3000;
+    options.seed = 3;
+    Result<SurfelSet> s = surfelize(*mesh, options);
+    EXPECT_TRUE(s.ok());
+    return *s;
+  }();
+  return surfels;
+}
+
+double diagonal(const SurfelSet& s) {
+  Eigen::Vector3d lo = s.position[0], hi = s.position[0];
+  for (const auto& p : s.position) {
+    lo = lo.cwiseMin(p);
+    hi = hi.cwiseMax(p);
+  }
+  return (hi - lo).norm();
+}
+
+// RMS point-to-plane distance from every point of a to its nearest neighbour's tangent plane in b.
+double directedRms(const SurfelSet& a, const SurfelSet& b) {
+  PointKdTree tree(b.position);
+  double sum = 0.0;
+  for (const auto& p : a.position) {
+    uint32_t index;
+    double d2;
+    tree.knn(p, 1, &index, &d2);
+    const double h = (p - b.position[index]).dot(b.normal[index]);
+    sum += h * h;
+  }
+  return std::sqrt(sum / double(a.size()));
+}
+
+// Symmetric RMS point-to-plane error (D2) in units of the input's bounding-box diagonal.
+double symmetricError(const SurfelSet& original, const SurfelSet& decoded) {
+  return std::max(directedRms(original, decoded), directedRms(decoded, original)) / diagonal(original);
+}
+
+std::vector<uint8_t> compressed(std::size_t bytes, bool color = true) {
+  CompressOptions options;
+  options.bytes = bytes;
+  options.color = color;
+  Result<std::vector<uint8_t>> file = compress(blob(), options);
+  EXPECT_TRUE(file.ok()) << file.status().toString();
+  return file.ok() ? *file : std::vector<uint8_t>{};
+}
+
+DecodedSurface decoded(const std::vector<uint8_t>& file, std::size_t max_bytes = SIZE_MAX) {
+  DecompressOptions options;
+  options.max_bytes = max_bytes;
+  Result<DecodedSurface> out = decompress(file.data(), file.size(), options);
+  EXPECT_TRUE(out.ok()) << out.status().toString();
+  return out.ok() ? *out : DecodedSurface{};
+}
+
+TEST(Codec, ByteBudgetIsMetExactlyAndTheErrorFallsWithRate) {
+  double previous = 1.0;
+  for (std::size_t bytes : {200, 400, 800, 1600, 3200}) {
+    const std::vector<uint8_t> file = compressed(bytes);
+    EXPECT_EQ(file.size(), bytes);
+    const DecodedSurface out = decoded(file);
+    ASSERT_EQ(out.surfels.size(), 10242u);  // level 5: the first with more vertices than 3000 surfels
+    EXPECT_TRUE(out.surfels.hasNormals());
+    EXPECT_TRUE(out.surfels.hasRadii());
+    EXPECT_TRUE(out.surfels.hasColors());
+    const double error = symmetricError(blob(), out.surfels);
+    EXPECT_LT(error, previous) << bytes;
+    previous = error;
+  }
+  // Measured: 0.0203, 0.0049, 0.0016, 0.00089, 0.00048 (point-to-plane RMS, d_bb units).
+  EXPECT_LT(previous, 0.001);
+}
+
+TEST(Codec, APrefixDecodesToTheSameSurfaceAsThatBudget) {
+  const std::vector<uint8_t> full = compressed(3200);
+  for (std::size_t bytes : {300, 1000}) {
+    const DecodedSurface cut = decoded(full, bytes);
+    const DecodedSurface budget = decoded(compressed(bytes));
+    ASSERT_EQ(cut.surfels.size(), budget.surfels.size());
+    for (std::size_t i = 0; i < cut.surfels.size(); ++i)
+      ASSERT_EQ(cut.surfels.position[i], budget.surfels.position[i]) << bytes << " " << i;
+  }
+}
+
+TEST(Codec, EveryPrefixDecodesOrFailsCleanly) {
+  const std::vector<uint8_t> full = compressed(600);
+  for (std::size_t cut = 0; cut <= full.size(); ++cut) {
+    std::vector<uint8_t> prefix(full.begin(), full.begin() + std::ptrdiff_t(cut));  // exact size for ASan
+    DecompressReport report;
+    Result<DecodedSurface> out = decompress(prefix.data(), prefix.size(), {}, &report);
+    if (cut < 144 + 7) {  // the container header and the zerotree's own
+      ASSERT_FALSE(out.ok()) << cut;
+      EXPECT_TRUE(out.status().code() == ErrorCode::kTruncated || out.status().code() == ErrorCode::kEmptyFile);
+    } else {
+      ASSERT_TRUE(out.ok()) << cut << " " << out.status().toString();
+      EXPECT_EQ(report.truncated, cut < full.size());
+      EXPECT_EQ(out->surfels.size(), 10242u);
+    }
+  }
+}
+
+TEST(Codec, SameBytesWithOneAndTwoThreads) {
+  const int threads = omp_get_max_threads();
+  omp_set_num_threads(1);
+  const std::vector<uint8_t> one = compressed(700);
+  omp_set_num_threads(2);
+  const std::vector<uint8_t> two = compressed(700);
+  omp_set_num_threads(threads);
+  EXPECT_EQ(one, two);
+}
+
+TEST(Codec, GeometryOnlyAndRefinedOutput) {
+  const std::vector<uint8_t> file = compressed(500, /*color=*/false);
+  DecompressOptions options;
+  options.level = 6;
+  Result<DecodedSurface> fine = decompress(file.data(), file.size(), options);
+  ASSERT_TRUE(fine.ok());
+  EXPECT_EQ(fine->surfels.size(), 40962u);
+  EXPECT_FALSE(fine->surfels.hasColors());
+  EXPECT_EQ(fine->mesh.triangles.size(), 81920u);
+  options.level = 3;
+  Result<DecodedSurface> coarse = decompress(file.data(), file.size(), options);
+  ASSERT_TRUE(coarse.ok());
+  EXPECT_EQ(coarse->surfels.size(), 642u);
+  // Refinement interpolates: the coded level's vertices keep their positions.
+  const DecodedSurface coded = decoded(file);
+  for (std::size_t i = 0; i < coded.surfels.size(); ++i)
+    EXPECT_LT((fine->surfels.position[i] - coded.surfels.position[i]).norm(), 1e-9 * diagonal(blob()));
+}
+
+TEST(Codec, RefusesTooSmallABudgetAndTooFewSurfels) {
+  CompressOptions options;
+  options.bytes = 100;
+  Result<std::vector<uint8_t>> file = compress(blob(), options);
+  ASSERT_FALSE(file.ok());
+  EXPECT_EQ(file.status().code(), ErrorCode::kInvalidArgument);
+  SurfelSet few;
+  few.position.resize(5, Eigen::Vector3d::Zero());
+  EXPECT_EQ(compress(few).status().code(), ErrorCode::kInvalidArgument);
+}
+
+}  // namespace
+}  // namespace surfelwave
