@@ -76,12 +76,12 @@ using LaneBits = uint64_t __attribute__((vector_size(kLanes * sizeof(uint64_t)))
   return v;
 }
 
-[[gnu::always_inline]] inline double sumLanes(Lanes v) { return (v[0] + v[1]) + (v[2] + v[3]); }
+[[gnu::always_inline]] inline double sumLanes(const Lanes& v) { return (v[0] + v[1]) + (v[2] + v[3]); }
 
 // exp(x) lane by lane for −700 <= x <= 0, within 1 ulp of std::exp: x = k·ln2 + r with
 // |r| <= ln2/2 (Cody–Waite), a degree-12 Taylor polynomial for e^r, 2^k built in the exponent bits.
 // Plain arithmetic without branches or comparisons, so it vectorises where std::exp does not.
-[[gnu::always_inline]] inline Lanes expNonPositive(Lanes x) {
+[[gnu::always_inline]] inline Lanes expNonPositive(const Lanes& x) {
   constexpr double kLog2e = 1.4426950408889634074, kRound = 0x1.8p52;
   constexpr double kLn2High = 6.93147180369123816490e-01, kLn2Low = 1.90821492927058770002e-10;
   const Lanes t = x * kLog2e + kRound;  // k in the low bits of t
@@ -99,7 +99,7 @@ using LaneBits = uint64_t __attribute__((vector_size(kLanes * sizeof(uint64_t)))
 
 // All ones in the lanes where a < b, for non-negative finite a and b (whose bit patterns order as
 // the numbers do); integer arithmetic only, which every SIMD unit has.
-[[gnu::always_inline]] inline LaneBits lessMask(Lanes a, double b) {
+[[gnu::always_inline]] inline LaneBits lessMask(const Lanes& a, double b) {
   uint64_t b_bits;
   std::memcpy(&b_bits, &b, sizeof b_bits);
   return LaneBits{} - (((LaneBits)a - b_bits) >> 63);
@@ -258,8 +258,8 @@ struct GatherResultSet {
 };
 
 // One projection's samples straight from the k-d tree.
-void gatherFromTree(const MlsSurface& surface, const Eigen::Vector3d& centre, double radius, const Eigen::Vector3d& facing,
-                    Workspace& ws) {
+void gatherFromTree(const MlsSurface& surface, const Eigen::Vector3d& centre, double radius,
+                    const Eigen::Vector3d& facing, Workspace& ws) {
   ws.found.clear();
   GatherResultSet result{radius * radius, &ws.found};
   surface.tree().search(centre, result);
@@ -394,10 +394,11 @@ Projection project(const MlsSurface& surface, const Eigen::Vector3d& r, uint32_t
 
 Status checkSurfaceSet(const SurfelSet& set, const char* which) {
   if (set.size() < 2)
-    return Status(ErrorCode::kInvalidArgument, std::string("MLS error: the ") + which + " set needs at least 2 points, has " +
-                                                   std::to_string(set.size()));
+    return Status(ErrorCode::kInvalidArgument, std::string("MLS error: the ") + which +
+                                                   " set needs at least 2 points, has " + std::to_string(set.size()));
   if (!set.consistent())
-    return Status(ErrorCode::kInvalidArgument, std::string("MLS error: the ") + which + " set has attributes of the wrong length");
+    return Status(ErrorCode::kInvalidArgument,
+                  std::string("MLS error: the ") + which + " set has attributes of the wrong length");
   if (!set.hasNormals())
     return Status(ErrorCode::kMissingProperty, std::string("MLS error: the ") + which + " set has no normals");
   return Status();
@@ -422,10 +423,12 @@ DirectedResult directedError(const MlsSurface& own, const MlsSurface& other, std
   // Chunk boundaries depend on the data only, so the work (and its rounding) is the same for any
   // number of threads.
   std::vector<uint32_t> chunk_begin;
-  for (std::size_t k = 0; k < n; ++k)
-    if (chunk_begin.empty() || k - chunk_begin.back() == kChunk ||
-        (own.position(k) - own.position(chunk_begin.back())).norm() > kChunkRadius * own.bandwidth(chunk_begin.back()))
+  for (std::size_t k = 0; k < n; ++k) {
+    const uint32_t first = chunk_begin.empty() ? 0 : chunk_begin.back();
+    if (chunk_begin.empty() || k - first == kChunk ||
+        (own.position(k) - own.position(first)).norm() > kChunkRadius * own.bandwidth(first))
       chunk_begin.push_back(static_cast<uint32_t>(k));
+  }
   const auto chunks = static_cast<std::ptrdiff_t>(chunk_begin.size());
   chunk_begin.push_back(static_cast<uint32_t>(n));
 #pragma omp parallel reduction(+ : not_converged, isolated)

@@ -117,10 +117,11 @@ Result<NormalSource> normalsFor(const SurfelSet& set, std::vector<Eigen::Vector3
 
 }  // namespace
 
-Result<PointMetrics> pointMetrics(const SurfelSet& reference, const SurfelSet& test, const PointMetricsOptions& options) {
+Result<PointMetrics> pointMetrics(const SurfelSet& reference, const SurfelSet& test,
+                                  const PointMetricsOptions& options) {
   if (reference.empty() || test.empty())
-    return Status(ErrorCode::kInvalidArgument, std::string("pointMetrics: the ") + (reference.empty() ? "reference" : "test") +
-                                                   " set is empty");
+    return Status(ErrorCode::kInvalidArgument,
+                  std::string("pointMetrics: the ") + (reference.empty() ? "reference" : "test") + " set is empty");
   if (!reference.consistent() || !test.consistent())
     return Status(ErrorCode::kInvalidArgument, "pointMetrics: a set has attributes of the wrong length");
   if (!(options.peak >= 0.0) || !std::isfinite(options.peak))
@@ -142,8 +143,10 @@ Result<PointMetrics> pointMetrics(const SurfelSet& reference, const SurfelSet& t
   m.test_normals = *test_source;
 
   const PointKdTree ref_tree(reference.position), test_tree(test.position);
-  m.ref_to_test = directedMetrics(reference.position, reference.color, test_tree, test.position, *test_normals, test.color);
-  m.test_to_ref = directedMetrics(test.position, test.color, ref_tree, reference.position, *ref_normals, reference.color);
+  m.ref_to_test =
+      directedMetrics(reference.position, reference.color, test_tree, test.position, *test_normals, test.color);
+  m.test_to_ref =
+      directedMetrics(test.position, test.color, ref_tree, reference.position, *ref_normals, reference.color);
 
   const DirectedPointMetrics &a = m.ref_to_test, &b = m.test_to_ref;
   m.d1_psnr = geometryPsnr(std::max(a.d1_mse, b.d1_mse), m.peak);

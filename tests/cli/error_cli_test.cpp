@@ -1,6 +1,7 @@
 // `surfelwave error` as a user runs it: JSON values for identical and offset inputs, the per-point
 // PLY, the human summary, and a missing input.
 #include <gtest/gtest.h>
+#include <sys/wait.h>
 
 #include <cmath>
 #include <cstdlib>
@@ -8,7 +9,6 @@
 #include <fstream>
 #include <sstream>
 #include <string>
-#include <sys/wait.h>
 
 #include "surfelwave/io.h"
 
@@ -61,8 +61,8 @@ TEST(CliError, FileAgainstItselfIsZeroWithTheCappedPsnr) {
   ErrorRun r = run("error " + path.string() + " " + path.string() + " --json");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   // Point metrics are exact: every nearest neighbour is the point itself.
-  for (const char* key : {"\"d1_psnr\": 999.99,", "\"d2_psnr\": 999.99,", "\"hausdorff_dbb\": 0,", "\"y_psnr\": 999.99,",
-                          "\"yuv_psnr\": 999.99,", "\"ms\": "})
+  for (const char* key : {"\"d1_psnr\": 999.99,", "\"d2_psnr\": 999.99,", "\"hausdorff_dbb\": 0,",
+                          "\"y_psnr\": 999.99,", "\"yuv_psnr\": 999.99,", "\"ms\": "})
     EXPECT_NE(r.out.find(key), std::string::npos) << key << " in " << r.out;
   // The MLS error is zero up to the projection's stopping tolerance (1e-6·h, h ≈ 0.15 here).
   const double d_bb = jsonNumber(r.out, "d_bb");
@@ -74,7 +74,8 @@ TEST(CliError, FileAgainstItselfIsZeroWithTheCappedPsnr) {
 }
 
 TEST(CliError, OffsetCopyPrintsTheOffset) {
-  const fs::path ref_path = scratch() / "ref.ply", test_path = scratch() / "offset.ply", per_point = scratch() / "per-point.ply";
+  const fs::path ref_path = scratch() / "ref.ply", test_path = scratch() / "offset.ply",
+                 per_point = scratch() / "per-point.ply";
   ASSERT_EQ(run("generate sphere " + ref_path.string() + " --count 3000 --seed 4").exit_code, 0);
   Result<Mesh> ref = readPly(ref_path.string());
   ASSERT_TRUE(ref.ok());
@@ -85,7 +86,8 @@ TEST(CliError, OffsetCopyPrintsTheOffset) {
   doubles.precision = PositionPrecision::kDouble;
   ASSERT_TRUE(writePly(test_path.string(), offset, doubles).ok());
 
-  ErrorRun r = run("error " + ref_path.string() + " " + test_path.string() + " --json --per-point " + per_point.string());
+  ErrorRun r =
+      run("error " + ref_path.string() + " " + test_path.string() + " --json --per-point " + per_point.string());
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const double d_bb = jsonNumber(r.out, "d_bb");
   EXPECT_NEAR(jsonNumber(r.out, "mls_ref_to_test"), delta, 0.03 * delta) << r.out;

@@ -104,7 +104,8 @@ TEST(MlsError, PlaneProjectionMovesPointsByTheirHeight) {
     }
   std::vector<Eigen::Vector3d> queries;
   for (int k = 0; k < 500; ++k)
-    queries.emplace_back(2.0 * uniformAt(5, 3 * k), 2.0 * uniformAt(5, 3 * k + 1), 0.2 * (uniformAt(5, 3 * k + 2) - 0.5));
+    queries.emplace_back(2.0 * uniformAt(5, 3 * k), 2.0 * uniformAt(5, 3 * k + 1),
+                         0.2 * (uniformAt(5, 3 * k + 2) - 0.5));
   Result<std::vector<Eigen::Vector3d>> projected = mlsProject(plane, queries);
   ASSERT_TRUE(projected.ok()) << projected.status().toString();
   for (std::size_t k = 0; k < queries.size(); ++k) {
@@ -143,7 +144,7 @@ TEST(MlsError, PointFarFromTheOtherSurfaceFallsBackToItsNearestSample) {
   EXPECT_NEAR(e->per_point_test[0], (far.position[0] - Eigen::Vector3d(1.0, 0.5, 0.0)).norm(), 1e-12);
   EXPECT_NEAR(e->per_point_test[1], (far.position[1] - Eigen::Vector3d(1.0, 0.5, 0.0)).norm(), 1e-12);
   EXPECT_EQ(e->isolated, plane.size() + far.size());  // every cross projection, both ways
-  EXPECT_TRUE(e->d_bb_from_reference);               // the boxes share no extent on any axis
+  EXPECT_TRUE(e->d_bb_from_reference);                // the boxes share no extent on any axis
   EXPECT_NEAR(e->d_bb, std::sqrt(2.0), 1e-12);
 }
 

@@ -119,9 +119,9 @@ TEST(PointMetrics, ShiftedColoursGiveTheHandComputedYuvMse) {
   test.color.assign(test.size(), Eigen::Vector3f(0.375f, 0.5f, 0.5f));  // ΔRGB = (1/8, 0, −1/4), exact in float
   Result<PointMetrics> m = pointMetrics(ref, test);
   ASSERT_TRUE(m.ok());
-  const double dy = 0.2126 * 0.125 - 0.0722 * 0.25;    // 0.008525
-  const double du = -0.1146 * 0.125 - 0.5 * 0.25;      // −0.139325
-  const double dv = 0.5 * 0.125 + 0.0458 * 0.25;       // 0.07395
+  const double dy = 0.2126 * 0.125 - 0.0722 * 0.25;  // 0.008525
+  const double du = -0.1146 * 0.125 - 0.5 * 0.25;    // −0.139325
+  const double dv = 0.5 * 0.125 + 0.0458 * 0.25;     // 0.07395
   for (const DirectedPointMetrics* d : {&m->ref_to_test, &m->test_to_ref}) {
     EXPECT_NEAR(d->y_mse, dy * dy, 1e-16);
     EXPECT_NEAR(d->u_mse, du * du, 1e-16);
