@@ -32,8 +32,10 @@
 // output row (and every nodal fit) depends only on the inputs, and the trees are built the same
 // way whatever the thread count (ties in the median split broken by index), so the result is
 // bit-identical for any number of threads. Cost on the Igea size (134k nodes, 164k targets,
-// 6 channels), one core: about 0.05 s for the k-d tree, 0.4 s for the fits (half of it the
-// k-nearest queries), 0.3 s for the evaluation.
+// 6 channels), measured as CPU time on one core: about 0.75 s, of which 0.1 s builds the trees,
+// 0.45 s fits (0.19 s of it the k-nearest queries) and 0.25 s evaluates; the targets are visited
+// along a Morton curve, so their order does not matter. 1.3M nodes onto 655k targets: 8–9 s
+// of CPU, 0.8 GB peak.
 #include "sphere/resample.h"
 
 #include <algorithm>
@@ -396,9 +398,9 @@ Result<Eigen::MatrixXd> interpolate(const char* who, const std::vector<Eigen::Ve
 
   // 2. Nodal fits, in slot order: per slot the chart, R_k, and a kTerms × C block of a1..a5 (in
   // the chart's units).
-  std::vector<Chart> charts;
-  charts.reserve(kept);
-  for (std::size_t s = 0; s < kept; ++s) charts.emplace_back(nodes[s]);
+  std::vector<Chart> charts(kept, Chart(nodes[0]));
+#pragma omp parallel for schedule(static)
+  for (std::size_t s = 0; s < kept; ++s) charts[s] = Chart(nodes[s]);
   std::vector<double> radius(kept);
   const std::size_t block_size = kTerms * channels;
   std::unique_ptr<double[]> coef(new double[kept * block_size]);
