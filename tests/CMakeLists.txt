@@ -8,7 +8,8 @@ target_link_libraries(surfelwave-tests PRIVATE surfelwave nanoflann::nanoflann G
 target_compile_definitions(surfelwave-tests PRIVATE
   SURFELWAVE_SHARED_DATA="${SURFELWAVE_SHARED_DATA}"
   SURFELWAVE_CLI="$<TARGET_FILE:surfelwave-cli>"
-  SURFELWAVE_TEST_TMP="${CMAKE_BINARY_DIR}/test-tmp")
+  SURFELWAVE_TEST_TMP="${CMAKE_BINARY_DIR}/test-tmp"
+  SURFELWAVE_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data")
 add_dependencies(surfelwave-tests surfelwave-cli)
 gtest_discover_tests(surfelwave-tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
 
