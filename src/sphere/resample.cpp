@@ -23,6 +23,13 @@
 // - Far from a node. Where the gnomonic chart is extreme (v · y_k < 1/2, possible only in the
 //   coverage fallback or with very sparse nodes) the chart point is moved along its ray to
 //   tan 60°, which keeps Q_k continuous and finite everywhere but at the antipode (Q_k = f_k).
+// - Overshoot (a deliberate departure). A nodal quadratic fitted on a strongly anisotropic or
+//   damped neighbourhood can swing far outside its data a little way off the fit nodes; on mapped
+//   scans this threw grid vertices several bounding-box diagonals away. Each Q_k − f_k (a vector
+//   over the channels) is therefore scaled down to at most kOvershoot × the largest ‖f_i − f_k‖
+//   of its fit nodes. Smooth data stay well within that bound inside R_k, so exactness is kept.
+// - Coverage fallback. A target outside every ball (a hole of the map) takes the Shepard mean of
+//   the nodal values f_k alone: extrapolating the quadratics that far invents surface.
 // - Coincident nodes. A node within 1e-12 of a lower-indexed node is dropped (counted in the
 //   report): the interpolant is that of the remaining set.
 //
@@ -60,7 +67,8 @@ constexpr double kUnitTolerance = 1e-6;   // | |x| − 1 | allowed for nodes and
 constexpr double kFitRadiusFactor = 1.1;  // ρ_k / (distance to the NQ-th nearest node)
 constexpr double kIllConditioned = 0.01;  // Renka's bound on min |R_ii| · ρ_k
 constexpr double kDamping = 0.2;          // Marquardt rows σ · I in the scaled unknowns
-constexpr double kFallbackFactor = 1.1;   // fallback radius / (distance to the NW-th nearest node)
+constexpr double kFallbackFactor = 1.1;
+constexpr double kOvershoot = 4.0;        // ‖Q_k − f_k‖ ≤ kOvershoot × max ‖f_i − f_k‖ over the fit nodes   // fallback radius / (distance to the NW-th nearest node)
 constexpr std::size_t kLeafSize = 8;      // balls per leaf of the influence hierarchy
 constexpr int kTerms = 5;                 // u, v, u², uv, v²: the coefficients a1..a5 of Q_k − f_k
 
@@ -404,6 +412,7 @@ Result<Eigen::MatrixXd> interpolate(const char* who, const std::vector<Eigen::Ve
   std::vector<double> radius(kept);
   const std::size_t block_size = kTerms * channels;
   std::unique_ptr<double[]> coef(new double[kept * block_size]);
+  std::vector<double> limit(kept);  // the overshoot bound on ‖Q_k − f_k‖², per slot
   std::size_t ill = 0;
   const std::size_t query = std::min(kept, std::max(nq, nw) + 1);
 #pragma omp parallel reduction(+ : ill)
@@ -440,10 +449,14 @@ Result<Eigen::MatrixXd> interpolate(const char* who, const std::vector<Eigen::Ve
       const double av = used > 0 && sum_sq > 0.0 ? std::sqrt(sum_sq / static_cast<double>(used)) : 1.0;
 
       const double* fk = &f[s * channels];
+      double spread = 0.0;
       Mat5 normal = Mat5::Zero();
       std::fill(rhs.begin(), rhs.end(), 0.0);
       for (std::size_t t = 0; t < nq; ++t) {
         if (ws[t] == 0.0) continue;
+        double step = 0.0;
+        for (std::size_t c = 0; c < channels; ++c) step += (f[idx[t] * channels + c] - fk[c]) * (f[idx[t] * channels + c] - fk[c]);
+        spread = std::max(spread, step);
         const double u = us[t] / av, v = vs[t] / av, w = ws[t];
         const double a[5] = {w * u, w * v, w * u * u, w * u * v, w * v * v};
         for (int r = 0; r < 5; ++r)
@@ -465,6 +478,7 @@ Result<Eigen::MatrixXd> interpolate(const char* who, const std::vector<Eigen::Ve
           normal(weak, weak) += kDamping * kDamping;  // each round lifts pivot `weak` by σ² ≥ the bound
       }
       solve5(factor, channels, rhs.data(), solution.data());
+      limit[s] = kOvershoot * kOvershoot * spread;
       const double scale[5] = {1.0 / av, 1.0 / av, 1.0 / (av * av), 1.0 / (av * av), 1.0 / (av * av)};
       double* block = &coef[s * block_size];
       for (int j = 0; j < kTerms; ++j)
@@ -490,7 +504,7 @@ Result<Eigen::MatrixXd> interpolate(const char* who, const std::vector<Eigen::Ve
     candidates.reserve(4 * nw + 16);
     std::vector<uint32_t> idx(fallback_count);
     std::vector<double> d2(fallback_count);
-    std::vector<double> acc(channels);
+    std::vector<double> acc(channels), delta_buffer(channels);
 #pragma omp for schedule(dynamic, 256)
     for (std::size_t i = 0; i < m; ++i) {
       const std::size_t t = target_order[i];
@@ -500,26 +514,35 @@ Result<Eigen::MatrixXd> interpolate(const char* who, const std::vector<Eigen::Ve
       balls->forEachContaining(q, [&](uint32_t s, double dist2) { candidates.push_back({balls->node(s), s, dist2}); });
       std::sort(candidates.begin(), candidates.end());
 
-      auto accumulate = [&](bool common_radius, double common) {
+      // fallback: the nodal constants only, with one common radius.
+      auto accumulate = [&](bool fallback_mode, double common) {
         double sum_w = 0.0;
         std::fill(acc.begin(), acc.end(), 0.0);
         for (const Candidate& cand : candidates) {
           const double d = std::sqrt(cand.d2);
-          const double r = common_radius ? common : radius[cand.slot];
+          const double r = fallback_mode ? common : radius[cand.slot];
           double w = (r - d) / (r * d);
           if (!(w > 0.0)) continue;
           w *= w;
+          const double* fk = &f[cand.slot * channels];
+          sum_w += w;
+          if (fallback_mode) {
+            for (std::size_t c = 0; c < channels; ++c) acc[c] += w * fk[c];
+            continue;
+          }
           double u, v;
           charts[cand.slot].coords(q, u, v);
           const double basis[kTerms] = {u, v, u * u, u * v, v * v};
-          const double* fk = &f[cand.slot * channels];
           const double* block = &coef[cand.slot * block_size];
+          double norm2 = 0.0;
           for (std::size_t c = 0; c < channels; ++c) {
-            double value = fk[c];
-            for (int j = 0; j < kTerms; ++j) value += basis[j] * block[j * channels + c];
-            acc[c] += w * value;
+            double delta = 0.0;
+            for (int j = 0; j < kTerms; ++j) delta += basis[j] * block[j * channels + c];
+            delta_buffer[c] = delta;
+            norm2 += delta * delta;
           }
-          sum_w += w;
+          const double shrink = norm2 > limit[cand.slot] ? std::sqrt(limit[cand.slot] / norm2) : 1.0;
+          for (std::size_t c = 0; c < channels; ++c) acc[c] += w * (fk[c] + shrink * delta_buffer[c]);
         }
         return sum_w;
       };

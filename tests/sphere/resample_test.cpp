@@ -86,7 +86,8 @@ Errors errorsOf(const Eigen::MatrixXd& got, const Eigen::MatrixXd& want) {
 // The definition of §3.1 evaluated naively, O(N) per target with a dense QR per node: R_k the
 // distance to the NW-th nearest other node, ρ_k = 1.1 × the NQ-th (capped at `max_rho`), rows
 // weighted by (ρ − d)_+ / (ρ d), every node whose R_k holds the target summed. `chart(y, p)` gives
-// the local coordinates of p at node y. For node sets that need neither damping nor the fallback.
+// the local coordinates of p at node y. Each Q_k − f_k is scaled down to at most 4 × the largest
+// ‖f_i − f_k‖ of its fit nodes. For node sets that need neither damping nor the fallback.
 template <class Point, class Distance, class Chart>
 Eigen::MatrixXd naiveFrankeNielson(const std::vector<Point>& nodes, const Eigen::MatrixXd& values,
                                    const std::vector<Point>& targets, Distance distance, Chart chart,
@@ -95,6 +96,7 @@ Eigen::MatrixXd naiveFrankeNielson(const std::vector<Point>& nodes, const Eigen:
   const auto n = static_cast<Eigen::Index>(nodes.size());
   std::vector<double> radius(nodes.size());
   std::vector<Eigen::MatrixXd> coefficients(nodes.size());  // 5 × C
+  std::vector<double> bound(nodes.size());
   for (Eigen::Index k = 0; k < n; ++k) {
     std::vector<std::pair<double, Eigen::Index>> by_distance;
     for (Eigen::Index i = 0; i < n; ++i)
@@ -110,6 +112,7 @@ Eigen::MatrixXd naiveFrankeNielson(const std::vector<Point>& nodes, const Eigen:
       a.row(r) << uv.x(), uv.y(), uv.x() * uv.x(), uv.x() * uv.y(), uv.y() * uv.y();
       a.row(r) *= w;
       b.row(r) = w * (values.row(i) - values.row(k));
+      bound[k] = std::max(bound[k], 4.0 * (values.row(i) - values.row(k)).norm());
     }
     coefficients[k] = a.householderQr().solve(b);
   }
@@ -124,7 +127,9 @@ Eigen::MatrixXd naiveFrankeNielson(const std::vector<Point>& nodes, const Eigen:
       const Eigen::Vector2d uv = chart(nodes[k], targets[t]);
       Eigen::Matrix<double, 1, 5> basis;
       basis << uv.x(), uv.y(), uv.x() * uv.x(), uv.x() * uv.y(), uv.y() * uv.y();
-      sum += w * (values.row(k) + basis * coefficients[k]);
+      Eigen::RowVectorXd delta = basis * coefficients[k];
+      if (delta.norm() > bound[k]) delta *= bound[k] / delta.norm();
+      sum += w * (values.row(k) + delta);
       sum_w += w;
     }
     out.row(static_cast<Eigen::Index>(t)) = sum / sum_w;
@@ -330,7 +335,17 @@ TEST(ResampleOnSphere, CoverageFallbackFillsAHoleWithFiniteValues) {
   EXPECT_GE(report.fallback_targets, below);
   EXPECT_LE(report.fallback_targets, lower_half);
   EXPECT_TRUE(got->allFinite());
-  // Bounded extrapolation: the values of order 1 stay within a small multiple of their range.
+  // Deep in the hole (only fallback targets there) every value is a mean of nodal values, so it
+  // lies within their range; elsewhere the overshoot limit bounds it by 4 × the local spread.
+  for (Eigen::Index c = 0; c < values.cols(); ++c) {
+    const double lo = values.col(c).minCoeff(), hi = values.col(c).maxCoeff();
+    for (std::size_t t = 0; t < targets.size(); ++t) {
+      if (targets[t].z() >= -0.5) continue;
+      const double v = (*got)(static_cast<Eigen::Index>(t), c);
+      EXPECT_GE(v, lo - 1e-12);
+      EXPECT_LE(v, hi + 1e-12);
+    }
+  }
   EXPECT_LT(got->cwiseAbs().maxCoeff(), 20.0);
   // Covered targets keep their accuracy.
   double covered_error = 0.0;
