@@ -118,8 +118,20 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
   r.channels = channels;
 
   clock.begin("map", 0.05);
-  Result<SphereMap> map = mapToSphere(work, options.mapping, &r.mapping);
-  if (!map.ok()) return map.status();
+  Result<SphereMap> map = SphereMap{};
+  if (options.sphere.empty()) {
+    map = mapToSphere(work, options.mapping, &r.mapping);
+    if (!map.ok()) return map.status();
+  } else {
+    if (options.sphere.size() != n)
+      return Status(ErrorCode::kInvalidArgument, "compress: the given map has " + std::to_string(options.sphere.size()) +
+                                                     " points for " + std::to_string(n) + " surfels");
+    for (const Eigen::Vector3d& u : options.sphere)
+      if (!u.allFinite() || !(u.norm() > 0.0))
+        return Status(ErrorCode::kInvalidArgument, "compress: the given map has a non-finite or zero point");
+    map->sphere = options.sphere;
+    for (Eigen::Vector3d& u : map->sphere) u.normalize();
+  }
 
   clock.begin("resample", 0.8);
   const int level = gridLevelFor(n, options.level_offset);

@@ -368,8 +368,24 @@ struct CompressArgs {
   double color_weight = 0.1;
   bool no_color = false;
   int level_offset = 0;
+  std::string sphere;  // a `map` output whose u_x u_y u_z are used instead of mapping again
   bool json = false;
 };
+
+// The unit vectors u_x u_y u_z of a `surfelwave map` output, checked against the input size.
+sw::Result<sw::SpherePoints> readSphere(const std::string& path, std::size_t expected) {
+  sw::Result<sw::SurfelSet> mapped = sw::loadSurfels(path);
+  if (!mapped.ok()) return mapped.status();
+  const sw::ExtraProperty* u[3] = {mapped->findExtra("u_x"), mapped->findExtra("u_y"), mapped->findExtra("u_z")};
+  if (!u[0] || !u[1] || !u[2])
+    return sw::Status(sw::ErrorCode::kInvalidArgument, path + ": no u_x u_y u_z properties (write it with `surfelwave map`)");
+  if (mapped->size() != expected)
+    return sw::Status(sw::ErrorCode::kInvalidArgument, path + ": " + std::to_string(mapped->size()) +
+                                                           " mapped surfels for " + std::to_string(expected) + " input surfels");
+  sw::SpherePoints sphere(expected);
+  for (std::size_t i = 0; i < expected; ++i) sphere[i] = {u[0]->values[i], u[1]->values[i], u[2]->values[i]};
+  return sphere;
+}
 
 int runCompress(const CompressArgs& a) {
   const auto start = std::chrono::steady_clock::now();
@@ -384,6 +400,11 @@ int runCompress(const CompressArgs& a) {
   options.color_weight = a.color_weight;
   options.level_offset = a.level_offset;
   options.mapping.references = a.refs;
+  if (!a.sphere.empty()) {
+    sw::Result<sw::SpherePoints> sphere = readSphere(a.sphere, surfels->size());
+    if (!sphere.ok()) return fail(sphere.status());
+    options.sphere = std::move(*sphere);
+  }
   options.progress = [](const std::string& stage, double fraction) {
     std::fprintf(stderr, "surfelwave: [%3.0f%%] %s\n", 100.0 * fraction, stage.c_str());
   };
@@ -611,6 +632,7 @@ int main(int argc, char** argv) {
   compress->add_option("--level-offset", comp.level_offset, "Grid level relative to the first with more vertices than surfels")
       ->default_val(0)
       ->check(CLI::Range(-3, 3));
+  compress->add_option("--sphere", comp.sphere, "Reuse a map: the u_x u_y u_z of a `surfelwave map` output of the same input");
   compress->add_flag("--json", comp.json, "Print a JSON report on stdout");
 
   DecompressArgs decomp;

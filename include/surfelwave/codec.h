@@ -30,6 +30,9 @@ struct CompressOptions {
   double color_weight = 0.1;  // colour (0..1) is coded as color × color_weight against geometry ÷ d_bb
   int level_offset = 0;       // grid level = the first level with more vertices than surfels, plus this
   MappingOptions mapping;
+  // A map computed before (e.g. by `surfelwave map`): one unit vector per surfel. Empty: compress
+  // maps the surfels itself with `mapping`. The same map gives the same stream.
+  SpherePoints sphere;
   ProgressCallback progress;
 };
 
