@@ -10,12 +10,14 @@
 #include <cmath>
 
 #include "coding/container.h"
+#include "coding/trim_mask.h"
 #include "coding/zerotree.h"
 #include "sphere/icosphere.h"
 #include "sphere/resample.h"
 #include "surfelwave/prep.h"
 #include "transform/klt.h"
 #include "transform/spherical_wavelet.h"
+#include "util/knn.h"
 
 namespace surfelwave {
 namespace {
@@ -76,6 +78,77 @@ void butterflyRefine(const Icosphere& sphere, int from, Eigen::MatrixXd& signal)
                               0.0625 * (signal.row(s.w[0]) + signal.row(s.w[1]) + signal.row(s.w[2]) + signal.row(s.w[3]));
     }
   }
+}
+
+// far[v]: grid vertex v (at its resampled position) lies farther than factor × the nearest
+// surfel's radius from every surfel.
+std::vector<uint8_t> farFromSurfels(const SurfelSet& surfels, const std::vector<Eigen::Vector3d>& grid_positions,
+                                    double factor) {
+  const PointKdTree tree(surfels.position);
+  std::vector<uint8_t> far(grid_positions.size());
+#pragma omp parallel for schedule(static)
+  for (std::size_t v = 0; v < grid_positions.size(); ++v) {
+    uint32_t nearest = 0;
+    double d2 = 0.0;
+    tree.knn(grid_positions[v], 1, &nearest, &d2);
+    const double reach = factor * double(surfels.radius[nearest]);
+    far[v] = d2 > reach * reach;
+  }
+  return far;
+}
+
+// The trim flags of the mask-level vertices: a region is trimmed when most of its vertices are far.
+std::vector<uint8_t> trimFlags(const std::vector<uint8_t>& far, const Icosphere& grid, int mask_level) {
+  const std::vector<int32_t> owner = trimRegionOwners(grid, mask_level);
+  const std::size_t regions = Icosphere::vertexCount(mask_level);
+  std::vector<uint32_t> far_count(regions, 0), size(regions, 0);
+  for (std::size_t v = 0; v < far.size(); ++v) {
+    far_count[std::size_t(owner[v])] += far[v];
+    ++size[std::size_t(owner[v])];
+  }
+  std::vector<uint8_t> trimmed(regions);
+  for (std::size_t t = 0; t < regions; ++t) trimmed[t] = 2 * far_count[t] > size[t];
+  return trimmed;
+}
+
+// kept[v] for the vertices of `grid` from the mask-level flags.
+std::vector<uint8_t> keptVertices(const Icosphere& grid, int mask_level, const std::vector<uint8_t>& trimmed) {
+  const std::size_t n = grid.vertices().size();
+  std::vector<uint8_t> kept(n);
+  if (grid.level() <= mask_level) {
+    for (std::size_t v = 0; v < n; ++v) kept[v] = !trimmed[v];
+    return kept;
+  }
+  const std::vector<int32_t> owner = trimRegionOwners(grid, mask_level);
+  for (std::size_t v = 0; v < n; ++v) kept[v] = !trimmed[std::size_t(owner[v])];
+  return kept;
+}
+
+// Drops the vertices with kept[v] = 0 from the surfels and the mesh (with the triangles that
+// touch them); returns how many went.
+std::size_t keepVertices(const std::vector<uint8_t>& kept, SurfelSet& surfels, Mesh& mesh) {
+  std::vector<uint32_t> index(kept.size(), UINT32_MAX);
+  uint32_t count = 0;
+  for (std::size_t v = 0; v < kept.size(); ++v)
+    if (kept[v]) index[v] = count++;
+  auto compact = [&](auto& values) {
+    if (values.empty()) return;
+    for (std::size_t v = 0; v < kept.size(); ++v)
+      if (kept[v]) values[index[v]] = values[v];
+    values.resize(count);
+  };
+  for (SurfelSet* set : {&surfels, &mesh.vertices}) {
+    compact(set->position);
+    compact(set->normal);
+    compact(set->color);
+    compact(set->radius);
+  }
+  std::vector<std::array<uint32_t, 3>> triangles;
+  triangles.reserve(mesh.triangles.size());
+  for (const auto& t : mesh.triangles)
+    if (kept[t[0]] && kept[t[1]] && kept[t[2]]) triangles.push_back({index[t[0]], index[t[1]], index[t[2]]});
+  mesh.triangles = std::move(triangles);
+  return kept.size() - count;
 }
 
 Eigen::RowVectorXd headerMean(const ContainerHeader& header) {
@@ -151,6 +224,34 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
   Result<Eigen::MatrixXd> signal = resampleOnSphere(map->sphere, values, grid->vertices(), {}, &resample_report);
   if (!signal.ok()) return signal.status();
   r.resample_fallback = resample_report.fallback_targets;
+  std::size_t limit = options.bytes;
+  if (options.bits_per_surfel > 0.0) limit = std::size_t(std::floor(options.bits_per_surfel * double(n) / 8.0));
+  std::vector<uint8_t> trim_block;  // the mask's size (LEB128), its level, then the mask
+  if (options.trim_holes) {
+    std::vector<Eigen::Vector3d> grid_positions(grid->vertices().size());
+    for (std::size_t v = 0; v < grid_positions.size(); ++v)
+      grid_positions[v] = center + double(header.scale) * signal->block<1, 3>(Eigen::Index(v), 0).transpose();
+    const std::vector<uint8_t> far = farFromSurfels(work, grid_positions, options.trim_factor);
+    // The finest mask level whose mask costs at most a share of the coefficient budget: J at
+    // 1/64, J − 1 at 1/32, J − 2 at 1/16; else none.
+    const std::size_t budget = limit > containerHeaderSize(channels) ? limit - containerHeaderSize(channels) : 0;
+    for (const auto& [mask_level, share] : {std::pair{level, 64}, std::pair{level - 1, 32}, std::pair{level - 2, 16}}) {
+      if (mask_level < 0 || std::find(far.begin(), far.end(), 1) == far.end()) break;
+      const std::vector<uint8_t> trimmed = trimFlags(far, *grid, mask_level);
+      if (std::find(trimmed.begin(), trimmed.end(), 1) == trimmed.end()) continue;
+      const std::vector<uint8_t> mask = encodeTrimMask(trimmed, *grid, mask_level);
+      if (limit > 0 && mask.size() * std::size_t(share) > budget) continue;
+      for (std::size_t rest = mask.size();; rest >>= 7) {
+        trim_block.push_back(uint8_t((rest & 0x7F) | (rest > 0x7F ? 0x80 : 0)));
+        if (rest <= 0x7F) break;
+      }
+      trim_block.push_back(uint8_t(mask_level));
+      trim_block.insert(trim_block.end(), mask.begin(), mask.end());
+      const std::vector<uint8_t> kept = keptVertices(*grid, mask_level, trimmed);
+      r.trimmed_vertices = std::size_t(std::count(kept.begin(), kept.end(), 0));
+      break;
+    }
+  }
 
   clock.begin("transform", 0.85);
   const std::shared_ptr<const SphericalWavelet> wavelet = SphericalWavelet::get(level);
@@ -162,8 +263,6 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
 
   clock.begin("code", 0.9);
   r.header_bytes = containerHeaderSize(channels);
-  std::size_t limit = options.bytes;
-  if (options.bits_per_surfel > 0.0) limit = std::size_t(std::floor(options.bits_per_surfel * double(n) / 8.0));
   ZerotreeEncodeOptions coder;
   coder.lowest_threshold = options.precision;
   if (limit > 0) {
@@ -171,10 +270,14 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
       return Status(ErrorCode::kInvalidArgument, "compress: a budget of " + std::to_string(limit) +
                                                      " bytes does not hold the " + std::to_string(r.header_bytes) +
                                                      "-byte header");
-    coder.byte_budget = limit - r.header_bytes;
+    coder.byte_budget = limit - r.header_bytes - trim_block.size();
   }
+  if (!trim_block.empty()) header.flags |= kFlagTrimMask;
+  r.trim_mask_bytes = trim_block.size();
   ZerotreeStats stats;
-  const std::vector<uint8_t> stream = encodeZerotree(coefficients, buildCoefficientTree(*grid), coder, &stats);
+  std::vector<uint8_t> stream = trim_block;
+  const std::vector<uint8_t> coefficient_stream = encodeZerotree(coefficients, buildCoefficientTree(*grid), coder, &stats);
+  stream.insert(stream.end(), coefficient_stream.begin(), coefficient_stream.end());
   std::vector<uint8_t> file = writeContainer(header, stream.data(), stream.size());
   r.stream_bytes = stream.size();
   r.bytes = file.size();
@@ -208,8 +311,32 @@ Result<DecodedSurface> decompress(const uint8_t* data, std::size_t size, const D
   r.bytes_read = containerHeaderSize(header.channels()) + view->stream_available;
   const int channels = header.channels();
   const std::shared_ptr<const Icosphere> coded_grid = Icosphere::get(coded_level);
-  Result<ZerotreeDecoded> decoded =
-      decodeZerotree(view->stream, view->stream_available, buildCoefficientTree(*coded_grid), channels);
+  const uint8_t* stream = view->stream;
+  std::size_t stream_size = view->stream_available;
+  std::vector<uint8_t> trimmed;
+  int mask_level = 0;
+  if (header.flags & kFlagTrimMask) {
+    std::size_t mask_size = 0, used = 0;
+    for (int shift = 0;; shift += 7, ++used) {
+      if (used >= stream_size) return Status(ErrorCode::kTruncated, "cut inside the hole mask, before the first coefficient");
+      if (shift > 28) return Status(ErrorCode::kCorruptStream, "hole mask: size field longer than 5 bytes");
+      mask_size |= std::size_t(stream[used] & 0x7F) << shift;
+      if (!(stream[used] & 0x80)) break;
+    }
+    used += 2;  // the last size byte and the level
+    if (stream_size < used + mask_size)
+      return Status(ErrorCode::kTruncated, "cut inside the hole mask, before the first coefficient");
+    mask_level = stream[used - 1];
+    if (mask_level > coded_level)
+      return Status(ErrorCode::kCorruptStream, "hole mask level " + std::to_string(mask_level) +
+                                                   " is finer than the grid level " + std::to_string(coded_level));
+    Result<std::vector<uint8_t>> mask = decodeTrimMask(stream + used, mask_size, *coded_grid, mask_level);
+    if (!mask.ok()) return mask.status();
+    trimmed = std::move(*mask);
+    stream += used + mask_size;
+    stream_size -= used + mask_size;
+  }
+  Result<ZerotreeDecoded> decoded = decodeZerotree(stream, stream_size, buildCoefficientTree(*coded_grid), channels);
   if (!decoded.ok()) {
     if (decoded.status().code() == ErrorCode::kTruncated)
       return Status(ErrorCode::kTruncated, "cut before the first coefficient (" + decoded.status().message() + ")");
@@ -268,6 +395,11 @@ Result<DecodedSurface> decompress(const uint8_t* data, std::size_t size, const D
   Result<SurfelSet> surfels = meshToSurfels(out.mesh);
   if (!surfels.ok()) return surfels.status();
   out.surfels = std::move(*surfels);
+  if (!trimmed.empty()) {
+    // Normals and radii come from the whole grid mesh; then the trimmed vertices go.
+    const std::vector<uint8_t> kept = keptVertices(*Icosphere::get(level), mask_level, trimmed);
+    r.trimmed_vertices = keepVertices(kept, out.surfels, out.mesh);
+  }
   clock.finish();
   return out;
 }

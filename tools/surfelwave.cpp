@@ -368,6 +368,7 @@ struct CompressArgs {
   double color_weight = 0.1;
   bool no_color = false;
   int level_offset = 0;
+  bool no_trim = false;
   std::string sphere;  // a `map` output whose u_x u_y u_z are used instead of mapping again
   bool json = false;
 };
@@ -400,6 +401,7 @@ int runCompress(const CompressArgs& a) {
   options.color_weight = a.color_weight;
   options.level_offset = a.level_offset;
   options.mapping.references = a.refs;
+  options.trim_holes = !a.no_trim;
   if (!a.sphere.empty()) {
     sw::Result<sw::SpherePoints> sphere = readSphere(a.sphere, surfels->size());
     if (!sphere.ok()) return fail(sphere.status());
@@ -426,6 +428,8 @@ int runCompress(const CompressArgs& a) {
         .add("mapping_error_rms", report.mapping.mapping_error_rms)
         .add("folded_fraction", report.mapping.folded_fraction)
         .add("resample_fallback", report.resample_fallback)
+        .add("trimmed_vertices", report.trimmed_vertices)
+        .add("trim_mask_bytes", report.trim_mask_bytes)
         .add("stages", stagesJson(report.stages))
         .add("ms", ms)
         .add("peak_rss_mb", peakRssMegabytes());
@@ -471,6 +475,7 @@ int runDecompress(const DecompressArgs& a, const OutputOptions& output) {
         .add("truncated", report.truncated)
         .add("complete", report.complete)
         .add("planes_completed", report.planes_completed)
+        .add("trimmed_vertices", report.trimmed_vertices)
         .add("stages", stagesJson(report.stages))
         .add("ms", ms)
         .add("peak_rss_mb", peakRssMegabytes());
@@ -632,6 +637,7 @@ int main(int argc, char** argv) {
   compress->add_option("--level-offset", comp.level_offset, "Grid level relative to the first with more vertices than surfels")
       ->default_val(0)
       ->check(CLI::Range(-3, 3));
+  compress->add_flag("--no-trim", comp.no_trim, "Keep the grid over the input's holes (no hole mask)");
   compress->add_option("--sphere", comp.sphere, "Reuse a map: the u_x u_y u_z of a `surfelwave map` output of the same input");
   compress->add_flag("--json", comp.json, "Print a JSON report on stdout");
 

@@ -29,6 +29,10 @@ struct CompressOptions {
   bool color = true;          // code the colour when the input has it
   double color_weight = 0.1;  // colour (0..1) is coded as color × color_weight against geometry ÷ d_bb
   int level_offset = 0;       // grid level = the first level with more vertices than surfels, plus this
+  // Send a coarse mask of the grid regions that lie in the input's holes (farther than
+  // trim_factor × the nearest surfel's radius from every surfel); the decoder drops them.
+  bool trim_holes = true;
+  double trim_factor = 2.0;
   MappingOptions mapping;
   // A map computed before (e.g. by `surfelwave map`): one unit vector per surfel. Empty: compress
   // maps the surfels itself with `mapping`. The same map gives the same stream.
@@ -48,6 +52,8 @@ struct CompressReport {
   int channels = 0;
   MappingReport mapping;
   std::size_t resample_fallback = 0;  // grid vertices outside every Shepard radius
+  std::size_t trimmed_vertices = 0;   // grid vertices the decoder drops (holes of the input)
+  std::size_t trim_mask_bytes = 0;    // their mask, at the start of the stream
   std::size_t header_bytes = 0;
   std::size_t stream_bytes = 0;
   std::size_t bytes = 0;
@@ -73,12 +79,13 @@ struct DecompressReport {
   bool truncated = false;           // the stream was cut: a coarser surface, the checksum not verified
   bool complete = false;            // every coded bit-plane was decoded
   int planes_completed = 0;
+  std::size_t trimmed_vertices = 0;  // grid vertices dropped by the hole mask
   std::vector<StageTime> stages;
 };
 
 struct DecodedSurface {
-  SurfelSet surfels;  // one per grid vertex: position, normal (from the grid mesh), radius, colour if coded
-  Mesh mesh;          // the same vertices with the icosphere triangles, oriented outward
+  SurfelSet surfels;  // one per kept grid vertex: position, normal (from the grid mesh), radius, colour if coded
+  Mesh mesh;          // the same vertices with the icosphere triangles among them, oriented outward
 };
 
 Result<DecodedSurface> decompress(const uint8_t* data, std::size_t size, const DecompressOptions& options = {},

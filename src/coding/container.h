@@ -15,11 +15,13 @@
 namespace surfelwave {
 
 inline constexpr uint8_t kFormatMajor = 1;
-inline constexpr uint8_t kFormatMinor = 0;
+inline constexpr uint8_t kFormatMinor = 1;
 inline constexpr int kMaxLevel = 10;
 inline constexpr int kMaxChannels = 8;
 
 enum ChannelLayout : uint8_t { kLayoutGeometry = 1, kLayoutColor = 2 };
+// Header flags (version 1.1). kFlagTrimMask: the stream starts with a hole-trimming mask.
+enum ContainerFlags : uint8_t { kFlagTrimMask = 1 };
 
 struct ContainerHeader {
   uint8_t major = kFormatMajor;
@@ -27,7 +29,7 @@ struct ContainerHeader {
   uint32_t surfel_count = 0;   // input surfels: the denominator of bits per surfel
   uint8_t level = 0;           // icosphere level J of the coded grid
   uint8_t layout = 0;          // ChannelLayout bits; channels = 3 per bit
-  uint8_t flags = 0;           // reserved, 0 in version 1.0
+  uint8_t flags = 0;           // ContainerFlags bits (0 in version 1.0)
   Eigen::Vector3f center = Eigen::Vector3f::Zero();  // geometry is coded as (p − center) / scale
   float scale = 1.0f;                                // the bounding-box diagonal d_bb
   float color_weight = 1.0f;                         // colour is coded as color × color_weight

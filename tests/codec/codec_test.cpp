@@ -7,11 +7,14 @@
 #include <cstring>
 
 #include "surfelwave/generate.h"
+#include "sphere/icosphere.h"
 #include "surfelwave/prep.h"
 #include "util/knn.h"
 
 namespace surfelwave {
 namespace {
+
+constexpr uint8_t kFlagTrimMaskForTests = 1;  // docs/FORMAT.md: header byte 15, bit 0
 
 // A bumpy coloured genus-0 surface, small enough that the whole codec runs in a second.
 const SurfelSet& blob() {
@@ -146,6 +149,72 @@ TEST(Codec, GeometryOnlyAndRefinedOutput) {
   const DecodedSurface coded = decoded(file);
   for (std::size_t i = 0; i < coded.surfels.size(); ++i)
     EXPECT_LT((fine->surfels.position[i] - coded.surfels.position[i]).norm(), 1e-9 * diagonal(blob()));
+}
+
+// The blob with a cap cut away (z above 0.6 of its height): an open surface with one hole.
+SurfelSet openBlob() {
+  const SurfelSet& closed = blob();
+  double lo = closed.position[0].z(), hi = lo;
+  for (const auto& p : closed.position) {
+    lo = std::min(lo, p.z());
+    hi = std::max(hi, p.z());
+  }
+  const double cut = lo + 0.8 * (hi - lo);
+  SurfelSet open;
+  for (std::size_t i = 0; i < closed.size(); ++i)
+    if (closed.position[i].z() < cut) {
+      open.position.push_back(closed.position[i]);
+      open.normal.push_back(closed.normal[i]);
+      open.radius.push_back(closed.radius[i]);
+    }
+  return open;
+}
+
+// The largest distance from a decoded point to the nearest input point, in d_bb units.
+double farthestDecoded(const SurfelSet& input, const SurfelSet& decoded) {
+  PointKdTree tree(input.position);
+  double worst = 0.0;
+  for (const auto& p : decoded.position) {
+    uint32_t index;
+    double d2;
+    tree.knn(p, 1, &index, &d2);
+    worst = std::max(worst, std::sqrt(d2));
+  }
+  return worst / diagonal(input);
+}
+
+TEST(Codec, AHoleIsTrimmedByTheMaskAndAClosedSurfaceSendsNone) {
+  const SurfelSet open = openBlob();
+  CompressOptions options;
+  options.bytes = 3000;
+  CompressReport with, without;
+  Result<std::vector<uint8_t>> trimmed = compress(open, options, &with);
+  ASSERT_TRUE(trimmed.ok()) << trimmed.status().toString();
+  options.trim_holes = false;
+  Result<std::vector<uint8_t>> untrimmed = compress(open, options, &without);
+  ASSERT_TRUE(untrimmed.ok());
+  EXPECT_GT(with.trimmed_vertices, 0u);
+  EXPECT_GT(with.trim_mask_bytes, 0u);
+  EXPECT_LT(with.trim_mask_bytes, 60u);
+  EXPECT_EQ(without.trimmed_vertices, 0u);
+  EXPECT_EQ(trimmed->size(), 3000u);
+  EXPECT_EQ((*trimmed)[15], kFlagTrimMaskForTests);
+  const DecodedSurface a = decoded(*trimmed), b = decoded(*untrimmed);
+  EXPECT_EQ(a.surfels.size() + with.trimmed_vertices, Icosphere::vertexCount(with.level));
+  EXPECT_EQ(b.surfels.size(), Icosphere::vertexCount(with.level));
+  for (const auto& t : a.mesh.triangles)
+    for (uint32_t k : t) ASSERT_LT(k, a.mesh.vertices.size());
+  // The untrimmed grid spans the hole with invented surface far from every input point.
+  const double far_with = farthestDecoded(open, a.surfels), far_without = farthestDecoded(open, b.surfels);
+  EXPECT_GT(far_without, 0.05);
+  EXPECT_LT(far_with, 0.5 * far_without);
+  EXPECT_LT(directedRms(a.surfels, open), directedRms(b.surfels, open));
+
+  CompressReport closed;
+  Result<std::vector<uint8_t>> whole = compress(blob(), CompressOptions{.bytes = 3000}, &closed);
+  ASSERT_TRUE(whole.ok());
+  EXPECT_EQ(closed.trimmed_vertices, 0u);
+  EXPECT_EQ((*whole)[15], 0);
 }
 
 TEST(Codec, RefusesTooSmallABudgetAndTooFewSurfels) {

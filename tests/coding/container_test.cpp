@@ -48,7 +48,8 @@ TEST(Container, RoundTripKeepsEveryField) {
   ASSERT_TRUE(view.ok()) << view.status().toString();
   const ContainerHeader& r = view->header;
   EXPECT_EQ(r.major, 1);
-  EXPECT_EQ(r.minor, 0);
+  EXPECT_EQ(r.minor, 1);
+  EXPECT_EQ(r.flags, h.flags);
   EXPECT_EQ(r.surfel_count, h.surfel_count);
   EXPECT_EQ(r.level, h.level);
   EXPECT_EQ(r.channels(), 6);
@@ -109,6 +110,22 @@ TEST(Container, FlippedBitsAreCaughtByTheChecksums) {
   }
 }
 
+TEST(Container, TheTrimFlagIsKeptAndUnknownFlagsAreRefused) {
+  const std::vector<uint8_t> stream = someStream();
+  ContainerHeader h = sixChannelHeader();
+  h.flags = kFlagTrimMask;
+  const std::vector<uint8_t> file = writeContainer(h, stream.data(), stream.size());
+  Result<ContainerView> view = readContainer(file.data(), file.size());
+  ASSERT_TRUE(view.ok()) << view.status().toString();
+  EXPECT_EQ(view->header.flags, kFlagTrimMask);
+  h.flags = 2;
+  const std::vector<uint8_t> unknown = writeContainer(h, stream.data(), stream.size());
+  Result<ContainerView> refused = readContainer(unknown.data(), unknown.size(), "f.sfw");
+  ASSERT_FALSE(refused.ok());
+  EXPECT_EQ(refused.status().code(), ErrorCode::kCorruptStream);
+  EXPECT_NE(refused.status().message().find("unknown header flags 2"), std::string::npos) << refused.status().message();
+}
+
 TEST(Container, ANewerMajorVersionIsRefusedAndANewerMinorIsRead) {
   const std::vector<uint8_t> stream = someStream();
   std::vector<uint8_t> file = writeContainer(sixChannelHeader(), stream.data(), stream.size());
@@ -117,14 +134,14 @@ TEST(Container, ANewerMajorVersionIsRefusedAndANewerMinorIsRead) {
   Result<ContainerView> refused = readContainer(major.data(), major.size(), "new.sfw");
   ASSERT_FALSE(refused.ok());
   EXPECT_EQ(refused.status().code(), ErrorCode::kNewerVersion);
-  EXPECT_NE(refused.status().message().find("version 2.0"), std::string::npos) << refused.status().message();
+  EXPECT_NE(refused.status().message().find("version 2.1"), std::string::npos) << refused.status().message();
 
-  // Version 1.1 with 8 extra header bytes before the checksums: the known fields still read.
+  // Version 1.2 with 8 extra header bytes before the checksums: the known fields still read.
   const std::size_t h = containerHeaderSize(6);
   std::vector<uint8_t> minor(file.begin(), file.begin() + std::ptrdiff_t(h - 12));
   for (int k = 0; k < 8; ++k) minor.push_back(uint8_t(0xA0 + k));
   minor.insert(minor.end(), file.begin() + std::ptrdiff_t(h - 12), file.begin() + std::ptrdiff_t(h - 4));
-  minor[5] = 1;
+  minor[5] = 2;
   minor[6] = uint8_t(h + 8);
   minor[7] = 0;
   const uint32_t crc = crc32(minor.data(), minor.size());
@@ -132,7 +149,7 @@ TEST(Container, ANewerMajorVersionIsRefusedAndANewerMinorIsRead) {
   minor.insert(minor.end(), stream.begin(), stream.end());
   Result<ContainerView> read = readContainer(minor.data(), minor.size());
   ASSERT_TRUE(read.ok()) << read.status().toString();
-  EXPECT_EQ(read->header.minor, 1);
+  EXPECT_EQ(read->header.minor, 2);
   EXPECT_EQ(read->header.klt_basis, sixChannelHeader().klt_basis);
   EXPECT_EQ(read->stream_available, stream.size());
   EXPECT_FALSE(read->truncated);

@@ -1,0 +1,75 @@
+#include "coding/trim_mask.h"
+
+#include <algorithm>
+#include <array>
+#include <string>
+
+#include "coding/arithmetic_coder.h"
+#include "coding/coefficient_tree.h"
+
+namespace surfelwave {
+namespace {
+
+// Context 0 for the 12 base vertices; 1 + (flags of the two edge ends) for an odd vertex.
+constexpr int kContexts = 4;
+
+// Calls visit(vertex, context) for every mask-level vertex in index order, where the context
+// depends only on the flags of lower-indexed vertices.
+template <class Visit>
+void forEachFlag(const Icosphere& grid, int mask_level, const std::vector<uint8_t>& flags, Visit&& visit) {
+  for (int32_t v = 0; v < 12; ++v) visit(v, 0);
+  for (int j = 0; j < mask_level; ++j) {
+    const auto first = int32_t(Icosphere::vertexCount(j));
+    const auto stencils = grid.stencils(j);
+    for (std::size_t e = 0; e < stencils.size(); ++e)
+      visit(first + int32_t(e), 1 + flags[std::size_t(stencils[e].v0)] + flags[std::size_t(stencils[e].v1)]);
+  }
+}
+
+}  // namespace
+
+std::vector<int32_t> trimRegionOwners(const Icosphere& grid, int mask_level) {
+  const CoefficientTree tree = buildCoefficientTree(grid);
+  const auto mask_vertices = int32_t(Icosphere::vertexCount(mask_level));
+  std::vector<int32_t> owner(grid.vertices().size(), -1);
+  // Parents come before their children in index order.
+  for (int32_t v = 0; v < int32_t(owner.size()); ++v) {
+    if (v < mask_vertices) owner[std::size_t(v)] = v;
+    for (int32_t k = tree.child_begin[std::size_t(v)]; k < tree.child_begin[std::size_t(v) + 1]; ++k) {
+      const int32_t child = tree.children[std::size_t(k)];
+      if (child >= mask_vertices) owner[std::size_t(child)] = owner[std::size_t(v)];
+    }
+  }
+  return owner;
+}
+
+std::vector<uint8_t> encodeTrimMask(const std::vector<uint8_t>& trimmed, const Icosphere& grid, int mask_level) {
+  std::vector<uint8_t> out;
+  ArithmeticEncoder encoder(&out);
+  std::array<BitModel, kContexts> models{};
+  forEachFlag(grid, mask_level, trimmed,
+              [&](int32_t v, int context) { encoder.encode(trimmed[std::size_t(v)] ? 1 : 0, models[std::size_t(context)]); });
+  encoder.finish();
+  return out;
+}
+
+Result<std::vector<uint8_t>> decodeTrimMask(const uint8_t* data, std::size_t size, const Icosphere& grid,
+                                            int mask_level) {
+  std::vector<uint8_t> flags(Icosphere::vertexCount(mask_level), 0);
+  ArithmeticDecoder decoder(data, size);
+  std::array<BitModel, kContexts> models{};
+  bool ok = true;
+  forEachFlag(grid, mask_level, flags, [&](int32_t v, int context) {
+    int bit = 0;
+    if (ok && decoder.decode(models[std::size_t(context)], &bit))
+      flags[std::size_t(v)] = uint8_t(bit);
+    else
+      ok = false;
+  });
+  if (!ok)
+    return Status(ErrorCode::kCorruptStream,
+                  "trim mask: " + std::to_string(size) + " bytes do not hold the " + std::to_string(flags.size()) + " flags");
+  return flags;
+}
+
+}  // namespace surfelwave

@@ -1,0 +1,67 @@
+#include "coding/trim_mask.h"
+
+#include <gtest/gtest.h>
+
+#include <random>
+
+namespace surfelwave {
+namespace {
+
+TEST(TrimMask, RegionsPartitionTheGridUnderTheMaskLevel) {
+  const auto grid = Icosphere::get(6);
+  const int mask_level = 4;
+  const std::vector<int32_t> owner = trimRegionOwners(*grid, mask_level);
+  const auto mask_vertices = int32_t(Icosphere::vertexCount(mask_level));
+  std::vector<int> size(std::size_t(mask_vertices), 0);
+  for (std::size_t v = 0; v < owner.size(); ++v) {
+    ASSERT_GE(owner[v], 0);
+    ASSERT_LT(owner[v], mask_vertices);
+    if (int32_t(v) < mask_vertices) EXPECT_EQ(owner[v], int32_t(v));
+    ++size[std::size_t(owner[v])];
+  }
+  // A region is its owner plus at most 4 + 16 descendants, and lies near it on the sphere.
+  for (int s : size) {
+    EXPECT_GE(s, 1);
+    EXPECT_LE(s, 21);
+  }
+  const double spacing = 3.0 * std::asin(1.0 / std::sqrt(double(mask_vertices)));  // about the level's edge
+  for (std::size_t v = 0; v < owner.size(); ++v)
+    EXPECT_LT((grid->vertices()[v] - grid->vertices()[std::size_t(owner[v])]).norm(), 2.0 * spacing) << v;
+}
+
+TEST(TrimMask, CompactHolesRoundTripInAFewBytes) {
+  const auto grid = Icosphere::get(5);
+  const int mask_level = 5;
+  const std::vector<Eigen::Vector3d>& v = grid->vertices();
+  const std::size_t n = Icosphere::vertexCount(mask_level);
+  std::mt19937 random(7);
+  std::normal_distribution<double> normal;
+  for (int holes : {0, 1, 3, 8}) {
+    std::vector<uint8_t> flags(n, 0);
+    for (int h = 0; h < holes; ++h) {
+      const Eigen::Vector3d centre = Eigen::Vector3d(normal(random), normal(random), normal(random)).normalized();
+      for (std::size_t i = 0; i < n; ++i) flags[i] |= uint8_t(v[i].dot(centre) > 0.97);
+    }
+    const std::vector<uint8_t> bytes = encodeTrimMask(flags, *grid, mask_level);
+    Result<std::vector<uint8_t>> back = decodeTrimMask(bytes.data(), bytes.size(), *grid, mask_level);
+    ASSERT_TRUE(back.ok()) << back.status().toString();
+    EXPECT_EQ(*back, flags) << holes << " holes";
+    // 10,242 flags: a few bytes per hole boundary, far below one bit per flag.
+    EXPECT_LT(bytes.size(), 8u + 40u * std::size_t(holes)) << holes << " holes";
+  }
+}
+
+TEST(TrimMask, TooFewBytesAreACorruptStream) {
+  const auto grid = Icosphere::get(3);
+  std::vector<uint8_t> flags(Icosphere::vertexCount(3));
+  for (std::size_t i = 0; i < flags.size(); ++i) flags[i] = uint8_t((i * 7919) % 3 == 0);
+  const std::vector<uint8_t> bytes = encodeTrimMask(flags, *grid, 3);
+  ASSERT_GT(bytes.size(), 4u);
+  Result<std::vector<uint8_t>> cut = decodeTrimMask(bytes.data(), bytes.size() / 2, *grid, 3);
+  ASSERT_FALSE(cut.ok());
+  EXPECT_EQ(cut.status().code(), ErrorCode::kCorruptStream);
+  EXPECT_FALSE(decodeTrimMask(nullptr, 0, *grid, 3).ok());
+}
+
+}  // namespace
+}  // namespace surfelwave
