@@ -9,6 +9,7 @@ packages=(
   libgtest-dev libgmock-dev googletest libbenchmark-dev
   libomp-dev clang libclang-rt-dev
   python3 python3-numpy python3-open3d
+  draco python3-matplotlib
 )
 
 missing=()

@@ -1,0 +1,177 @@
+#!/usr/bin/env python3
+"""Rate-distortion of surfelwave against Draco on the shared genus-0 models (issue 6).
+
+For each model (mesh vertices as surfels, normals from the mesh): surfelwave at the listed rates,
+Draco (`draco_encoder -point_cloud`, positions only, -cl 10) at qp 4..12, both measured by our
+`surfelwave error` (E_RMS in d_bb units, D2 PSNR with peak = d_bb of the input). Writes rd.csv
+and one PNG per metric (E_RMS and D2 PSNR against bits per surfel) into OUT_DIR.
+
+  bench/rd_bench.py [--build build] [--out build/rd] [--models bunny,max-planck,...] [--rates ...]
+
+The map is computed once per model (`surfelwave map`) and reused (`compress --sphere`); its time is
+reported in the CSV as map_ms. Progress goes to stderr.
+"""
+import argparse, csv, json, os, subprocess, sys, time
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+DATA = os.path.normpath(os.path.join(HERE, '..', '..', 'shared', 'data'))
+MODELS = {
+    'bunny': 'bunny/stanford-bunny.obj',
+    'max-planck': 'max-planck/maxplanck.ply',
+    'armadillo': 'armadillo/armadillo.obj',
+    'lion': 'lion/lion.off',
+    'spot': 'spot/spot_triangulated.obj',
+}
+RATES = [0.06, 0.1, 0.17, 0.25, 0.5, 1, 2, 4]
+DRACO_QP = range(4, 13)
+
+
+def run(args, **kw):
+    done = subprocess.run(args, capture_output=True, text=True, **kw)
+    if done.returncode != 0:
+        raise RuntimeError(f"{' '.join(args)} failed ({done.returncode}): {done.stderr.strip()}")
+    return done.stdout
+
+
+def read_ply_positions(path):
+    """x, y, z of a binary little-endian or ASCII PLY vertex element (what our tools write)."""
+    types = {'float': 'f4', 'float32': 'f4', 'double': 'f8', 'float64': 'f8', 'uchar': 'u1', 'uint8': 'u1',
+             'char': 'i1', 'int8': 'i1', 'short': 'i2', 'int16': 'i2', 'ushort': 'u2', 'uint16': 'u2',
+             'int': 'i4', 'int32': 'i4', 'uint': 'u4', 'uint32': 'u4'}
+    with open(path, 'rb') as f:
+        props, count, fmt, in_vertex = [], 0, None, False
+        while True:
+            line = f.readline().decode('ascii', 'replace').split()
+            if not line:
+                continue
+            if line[0] == 'format':
+                fmt = line[1]
+            elif line[0] == 'element':
+                in_vertex = line[1] == 'vertex'
+                if in_vertex:
+                    count = int(line[2])
+            elif line[0] == 'property' and in_vertex:
+                props.append((line[-1], types[line[1]]))
+            elif line[0] == 'end_header':
+                break
+        if fmt == 'ascii':
+            rows = np.loadtxt(f, max_rows=count, usecols=range(len(props)))
+            names = [p[0] for p in props]
+            return rows[:, [names.index('x'), names.index('y'), names.index('z')]]
+        endian = '<' if fmt == 'binary_little_endian' else '>'
+        dtype = np.dtype([(n, endian + t) for n, t in props])
+        v = np.frombuffer(f.read(dtype.itemsize * count), dtype=dtype, count=count)
+        return np.stack([v['x'], v['y'], v['z']], axis=1).astype(np.float64)
+
+
+def write_ply_positions(path, p):
+    with open(path, 'wb') as f:
+        f.write(f"ply\nformat binary_little_endian 1.0\nelement vertex {len(p)}\n"
+                "property float x\nproperty float y\nproperty float z\nend_header\n".encode())
+        f.write(p.astype('<f4').tobytes())
+
+
+def error(sw, ref, test):
+    return json.loads(run([sw, 'error', ref, test, '--json']))
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    ap.add_argument('--build', default=os.path.join(HERE, '..', 'build'))
+    ap.add_argument('--out', default=None)
+    ap.add_argument('--models', default=','.join(MODELS))
+    ap.add_argument('--rates', default=','.join(str(r) for r in RATES))
+    ap.add_argument('--no-draco', action='store_true')
+    a = ap.parse_args()
+    sw = os.path.join(a.build, 'surfelwave')
+    out = a.out or os.path.join(a.build, 'rd')
+    os.makedirs(out, exist_ok=True)
+    rates = [float(r) for r in a.rates.split(',')]
+    rows = []
+    for name in a.models.split(','):
+        src = os.path.join(DATA, MODELS[name])
+        ref = os.path.join(out, f'{name}.ply')
+        run([sw, 'convert', src, ref])
+        n = len(read_ply_positions(ref))
+        start = time.time()
+        mapped = os.path.join(out, f'{name}-map.ply')
+        map_report = json.loads(run([sw, 'map', ref, '--out', mapped, '--json']))
+        print(f'{name}: {n} surfels, map {map_report["ms"]:.0f} ms, folded {map_report["folded_fraction"]}',
+              file=sys.stderr)
+        for rate in rates:
+            sfw = os.path.join(out, f'{name}-{rate}.sfw')
+            dec = os.path.join(out, f'{name}-{rate}-dec.ply')
+            c = json.loads(run([sw, 'compress', ref, sfw, '--bpp', str(rate), '--sphere', mapped, '--json']))
+            d = json.loads(run([sw, 'decompress', sfw, dec, '--json']))
+            e = error(sw, ref, dec)
+            rows.append(dict(model=name, codec='surfelwave', setting=rate, surfels=n, bytes=c['bytes'],
+                             bpp=8 * c['bytes'] / n, e_rms_dbb=e['e_rms_dbb'], d1_psnr=e['d1_psnr'],
+                             d2_psnr=e['d2_psnr'], hausdorff_dbb=e['hausdorff_dbb'],
+                             encode_ms=c['ms'], decode_ms=d['ms'], map_ms=map_report['ms']))
+            print(f'  surfelwave {rate:5} bpp: {c["bytes"]:6} B  E_RMS {e["e_rms_dbb"]:.3e}  D2 {e["d2_psnr"]:.2f} dB',
+                  file=sys.stderr)
+        if a.no_draco:
+            continue
+        positions = os.path.join(out, f'{name}-xyz.ply')
+        write_ply_positions(positions, read_ply_positions(ref))
+        for qp in DRACO_QP:
+            drc = os.path.join(out, f'{name}-qp{qp}.drc')
+            dec = os.path.join(out, f'{name}-qp{qp}-dec.ply')
+            t0 = time.time()
+            run(['draco_encoder', '-point_cloud', '-i', positions, '-o', drc, '-qp', str(qp), '-cl', '10'])
+            t1 = time.time()
+            run(['draco_decoder', '-i', drc, '-o', dec])
+            t2 = time.time()
+            size = os.path.getsize(drc)
+            e = error(sw, ref, dec)
+            rows.append(dict(model=name, codec='draco', setting=qp, surfels=n, bytes=size, bpp=8 * size / n,
+                             e_rms_dbb=e['e_rms_dbb'], d1_psnr=e['d1_psnr'], d2_psnr=e['d2_psnr'],
+                             hausdorff_dbb=e['hausdorff_dbb'], encode_ms=1e3 * (t1 - t0),
+                             decode_ms=1e3 * (t2 - t1), map_ms=''))
+            print(f'  draco qp {qp:2}: {size:6} B  {8 * size / n:6.3f} bpp  E_RMS {e["e_rms_dbb"]:.3e}  '
+                  f'D2 {e["d2_psnr"]:.2f} dB', file=sys.stderr)
+    with open(os.path.join(out, 'rd.csv'), 'w', newline='') as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    plot(rows, out)
+    table(rows)
+
+
+def plot(rows, out):
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    models = list(dict.fromkeys(r['model'] for r in rows))
+    for metric, label, log in (('e_rms_dbb', 'E_RMS (d_bb units)', True), ('d2_psnr', 'D2 PSNR (dB)', False)):
+        fig, axes = plt.subplots(1, len(models), figsize=(4 * len(models), 3.6), squeeze=False)
+        for ax, model in zip(axes[0], models):
+            for codec, style in (('surfelwave', 'o-'), ('draco', 's--')):
+                pts = sorted((r['bpp'], r[metric]) for r in rows if r['model'] == model and r['codec'] == codec)
+                if pts:
+                    ax.plot([p[0] for p in pts], [p[1] for p in pts], style, label=codec, markersize=4)
+            ax.set_xscale('log')
+            if log:
+                ax.set_yscale('log')
+            ax.set_title(model)
+            ax.set_xlabel('bits per surfel')
+            ax.grid(True, which='both', alpha=0.3)
+        axes[0][0].set_ylabel(label)
+        axes[0][0].legend()
+        fig.tight_layout()
+        fig.savefig(os.path.join(out, f'rd-{metric}.png'), dpi=90)
+        plt.close(fig)
+
+
+def table(rows):
+    print('| model | codec | setting | bytes | bpp | E_RMS (d_bb) | D2 PSNR (dB) | D1 PSNR (dB) |')
+    print('|---|---|---|---|---|---|---|---|')
+    for r in rows:
+        print(f"| {r['model']} | {r['codec']} | {r['setting']} | {r['bytes']} | {r['bpp']:.3f} | "
+              f"{r['e_rms_dbb']:.3e} | {r['d2_psnr']:.2f} | {r['d1_psnr']:.2f} |")
+
+
+if __name__ == '__main__':
+    main()
