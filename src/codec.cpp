@@ -14,6 +14,7 @@
 #include "coding/zerotree.h"
 #include "sphere/icosphere.h"
 #include "sphere/resample.h"
+#include "surfelwave/metrics.h"
 #include "surfelwave/prep.h"
 #include "transform/klt.h"
 #include "transform/spherical_wavelet.h"
@@ -263,26 +264,67 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
 
   clock.begin("code", 0.9);
   r.header_bytes = containerHeaderSize(channels);
-  ZerotreeEncodeOptions coder;
-  coder.lowest_threshold = options.precision;
-  if (limit > 0) {
-    if (limit <= r.header_bytes)
-      return Status(ErrorCode::kInvalidArgument, "compress: a budget of " + std::to_string(limit) +
-                                                     " bytes does not hold the " + std::to_string(r.header_bytes) +
-                                                     "-byte header");
-    coder.byte_budget = limit - r.header_bytes - trim_block.size();
-  }
+  if (limit > 0 && limit <= r.header_bytes)
+    return Status(ErrorCode::kInvalidArgument, "compress: a budget of " + std::to_string(limit) +
+                                                   " bytes does not hold the " + std::to_string(r.header_bytes) +
+                                                   "-byte header");
   if (!trim_block.empty()) header.flags |= kFlagTrimMask;
   r.trim_mask_bytes = trim_block.size();
-  ZerotreeStats stats;
-  std::vector<uint8_t> stream = trim_block;
-  const std::vector<uint8_t> coefficient_stream = encodeZerotree(coefficients, buildCoefficientTree(*grid), coder, &stats);
-  stream.insert(stream.end(), coefficient_stream.begin(), coefficient_stream.end());
-  std::vector<uint8_t> file = writeContainer(header, stream.data(), stream.size());
-  r.stream_bytes = stream.size();
+  const CoefficientTree tree = buildCoefficientTree(*grid);
+  // The file of at most `bytes` bytes (0: down to the precision).
+  auto encodeAt = [&](std::size_t bytes) {
+    ZerotreeEncodeOptions coder;
+    coder.lowest_threshold = options.precision;
+    if (bytes > 0) coder.byte_budget = bytes - r.header_bytes - trim_block.size();
+    ZerotreeStats stats;
+    std::vector<uint8_t> stream = trim_block;
+    const std::vector<uint8_t> coefficient_stream = encodeZerotree(coefficients, tree, coder, &stats);
+    stream.insert(stream.end(), coefficient_stream.begin(), coefficient_stream.end());
+    r.stream_bytes = stream.size();
+    r.planes = stats.planes;
+    return writeContainer(header, stream.data(), stream.size());
+  };
+  std::vector<uint8_t> file;
+  if (options.max_error > 0.0) {
+    // The embedded stream makes every size a valid file: bisect the size (in log steps of 1 %)
+    // for the smallest whose decoded surface has E_RMS ≤ max_error.
+    clock.begin("rate search", 0.9);
+    auto errorOf = [&](const std::vector<uint8_t>& candidate) -> Result<double> {
+      ++r.rate_search_steps;
+      Result<DecodedSurface> decoded = decompress(candidate.data(), candidate.size());
+      if (!decoded.ok()) return decoded.status();
+      Result<MlsError> e = mlsError(work, decoded->surfels);
+      if (!e.ok()) return e.status();
+      return e->e_rms;
+    };
+    file = encodeAt(0);
+    Result<double> full_error = errorOf(file);
+    if (!full_error.ok()) return full_error.status();
+    r.e_rms = *full_error;
+    r.max_error_met = *full_error <= options.max_error;
+    if (r.max_error_met) {
+      std::size_t hi = file.size(), lo = r.header_bytes + trim_block.size() + 8;
+      std::vector<uint8_t> best = std::move(file);
+      while (hi > lo + std::max<std::size_t>(1, lo / 100)) {
+        const auto mid = std::size_t(std::sqrt(double(lo) * double(hi)));
+        std::vector<uint8_t> candidate = encodeAt(mid);
+        Result<double> e = errorOf(candidate);
+        if (e.ok() && *e <= options.max_error) {
+          hi = mid;
+          best = std::move(candidate);
+          r.e_rms = *e;
+        } else {
+          lo = mid;
+        }
+      }
+      file = std::move(best);
+      r.stream_bytes = file.size() - r.header_bytes;
+    }
+  } else {
+    file = encodeAt(limit);
+  }
   r.bytes = file.size();
   r.bits_per_surfel = 8.0 * double(file.size()) / double(n);
-  r.planes = stats.planes;
   clock.finish();
   if (options.progress) options.progress("done", 1.0);
   return file;

@@ -3,7 +3,9 @@
 #include <CLI/CLI.hpp>
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <string>
@@ -16,6 +18,7 @@
 #include "surfelwave/metrics.h"
 #include "surfelwave/io.h"
 #include "surfelwave/prep.h"
+#include "surfelwave/render.h"
 
 namespace sw = surfelwave;
 using surfelwave::cli::JsonObject;
@@ -364,6 +367,7 @@ struct CompressArgs {
   std::string in, out;
   double bpp = 0.0;
   std::size_t bytes = 0;
+  double max_error = 0.0;
   std::size_t refs = 100;
   double color_weight = 0.1;
   bool no_color = false;
@@ -397,6 +401,7 @@ int runCompress(const CompressArgs& a) {
   sw::CompressOptions options;
   options.bits_per_surfel = a.bpp;
   options.bytes = a.bytes;
+  options.max_error = a.max_error;
   options.color = !a.no_color;
   options.color_weight = a.color_weight;
   options.level_offset = a.level_offset;
@@ -415,6 +420,9 @@ int runCompress(const CompressArgs& a) {
   if (!file.ok()) return fail(file.status());
   if (sw::Status s = sw::writeFileAtomic(a.out, std::string(file->begin(), file->end())); !s.ok()) return fail(s);
   const double ms = millisecondsSince(start);
+  if (a.max_error > 0.0 && !report.max_error_met)
+    std::fprintf(stderr, "surfelwave: warning: E_RMS %.3g at full precision misses --max-error %.3g; wrote that file\n",
+                 report.e_rms, a.max_error);
   if (a.json) {
     JsonObject j;
     j.add("surfels_in", report.surfels_in)
@@ -433,6 +441,8 @@ int runCompress(const CompressArgs& a) {
         .add("stages", stagesJson(report.stages))
         .add("ms", ms)
         .add("peak_rss_mb", peakRssMegabytes());
+    if (a.max_error > 0.0)
+      j.add("e_rms_dbb", report.e_rms).add("max_error_met", report.max_error_met).add("rate_search_steps", report.rate_search_steps);
     std::printf("%s\n", j.str().c_str());
   } else {
     std::fprintf(stderr, "surfelwave: %zu surfels -> %zu bytes (%.4f bits per surfel, grid level %d), %.0f ms\n",
@@ -554,6 +564,99 @@ int runError(const ErrorArgs& a) {
   return 0;
 }
 
+struct RenderArgs {
+  std::string in, out, color = "auto", attribute, ref, view, size, range;
+  bool no_legend = false, json = false;
+};
+
+int usage(const std::string& message) {
+  std::fprintf(stderr, "surfelwave: %s\n", message.c_str());
+  return kExitUsage;
+}
+
+// "A<sep>B" as two numbers; false when the text is anything else.
+bool parsePair(const std::string& text, char separator, double& a, double& b) {
+  const std::size_t at = text.find(separator);
+  if (at == std::string::npos) return false;
+  const std::string first = text.substr(0, at), second = text.substr(at + 1);
+  char* end = nullptr;
+  a = std::strtod(first.c_str(), &end);
+  if (first.empty() || *end) return false;
+  b = std::strtod(second.c_str(), &end);
+  return !second.empty() && !*end && std::isfinite(a) && std::isfinite(b);
+}
+
+// `render IN OUT.png`: splats seen from (azimuth, elevation); `--color error --ref REF` colours IN by its
+// per-surfel MLS distance to REF (d_bb units), the value `error --per-point` writes.
+int runRender(const RenderArgs& a) {
+  const auto start = std::chrono::steady_clock::now();
+  sw::RenderOptions options;
+  double w = 0, h = 0;
+  if (!a.size.empty() && (!parsePair(a.size, 'x', w, h) || w != std::floor(w) || h != std::floor(h) || w < 1 ||
+                          h < 1 || w > 16384 || h > 16384))
+    return usage("--size must be WIDTHxHEIGHT in pixels (1..16384), got '" + a.size + "'");
+  if (!a.size.empty()) {
+    options.width = static_cast<int>(w);
+    options.height = static_cast<int>(h);
+  }
+  if (!a.view.empty() && !parsePair(a.view, ',', options.azimuth_deg, options.elevation_deg))
+    return usage("--view must be AZIMUTH,ELEVATION in degrees, got '" + a.view + "'");
+  if (!a.range.empty() && (!parsePair(a.range, ',', options.attribute_min, options.attribute_max) ||
+                           options.attribute_min >= options.attribute_max))
+    return usage("--range must be MIN,MAX with MIN < MAX, got '" + a.range + "'");
+  if (a.color == "error" && a.ref.empty()) return usage("--color error needs --ref REF");
+  if (a.color == "attr" && a.attribute.empty()) return usage("--color attr needs --attribute NAME");
+  const std::string ext = std::filesystem::path(a.out).extension().string();
+  if (ext != ".png" && ext != ".PNG")
+    return fail(sw::Status(sw::ErrorCode::kInvalidArgument, a.out + ": output must be a .png file"));
+  using Coloring = sw::RenderOptions::Coloring;
+  options.coloring = a.color == "color"     ? Coloring::kColor
+                     : a.color == "normal"  ? Coloring::kNormal
+                     : a.color == "shading" ? Coloring::kShading
+                     : a.color == "auto"    ? Coloring::kAuto
+                                            : Coloring::kAttribute;
+  options.attribute = a.attribute;
+  options.legend = !a.no_legend;
+
+  sw::ReadReport read;
+  sw::Result<sw::SurfelSet> surfels = sw::loadSurfels(a.in, &read);
+  if (!surfels.ok()) return fail(surfels.status());
+  printWarnings(read);
+  if (a.color == "error") {
+    sw::ReadReport ref_read;
+    sw::Result<sw::SurfelSet> ref = sw::loadSurfels(a.ref, &ref_read);
+    if (!ref.ok()) return fail(ref.status());
+    printWarnings(ref_read);
+    sw::Result<sw::MlsError> mls = sw::mlsError(*ref, *surfels);
+    if (!mls.ok()) return fail(mls.status());
+    std::vector<double> error(mls->per_point_test);
+    for (double& e : error) e /= mls->d_bb;
+    surfels->setExtra({"error", sw::ScalarType::kFloat32, std::move(error)});
+    options.attribute = "error";
+    options.legend_title = "error (d_bb)";
+  }
+  sw::RenderReport report;
+  sw::Result<sw::Image> image = sw::renderSurfels(*surfels, options, &report);
+  if (!image.ok()) return fail(image.status());
+  if (sw::Status s = sw::writePng(a.out, *image); !s.ok()) return fail(s);
+  const double ms = millisecondsSince(start);
+  if (a.json) {
+    JsonObject j;
+    j.add("width", image->width)
+        .add("height", image->height)
+        .add("surfels", report.surfels)
+        .add("drawn_pixels", report.drawn_pixels)
+        .add("attribute_min", report.attribute_min)
+        .add("attribute_max", report.attribute_max)
+        .add("ms", ms);
+    std::printf("%s\n", j.str().c_str());
+  } else {
+    std::fprintf(stderr, "surfelwave: rendered %zu surfels to %s (%dx%d, %zu pixels drawn) in %.0f ms\n", report.surfels,
+                 a.out.c_str(), image->width, image->height, report.drawn_pixels, ms);
+  }
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -626,9 +729,14 @@ int main(int argc, char** argv) {
   compress->add_option("out", comp.out, "Output .sfw")->required();
   CLI::Option* bpp_option = compress->add_option("--bpp", comp.bpp, "Bits per input surfel (file size, header included)")
                                 ->check(CLI::PositiveNumber);
-  compress->add_option("--bytes", comp.bytes, "File size in bytes, header included")
+  CLI::Option* bytes_option = compress->add_option("--bytes", comp.bytes, "File size in bytes, header included")
       ->check(CLI::PositiveNumber)
       ->excludes(bpp_option);
+  compress->add_option("--max-error", comp.max_error,
+                       "Smallest file whose decoded E_RMS (MLS error, d_bb units) is at most this")
+      ->check(CLI::PositiveNumber)
+      ->excludes(bpp_option)
+      ->excludes(bytes_option);
   compress->add_option("--refs", comp.refs, "Reference surfels of the spherical map")->default_val(100)->check(CLI::Range(3, 100000));
   compress->add_option("--color-weight", comp.color_weight, "Weight of colour (0..1) against geometry (/ d_bb)")
       ->default_val(0.1)
@@ -660,6 +768,21 @@ int main(int argc, char** argv) {
   error->add_option("--per-point", error_args.per_point, "Output .ply: TEST with a float 'error' (MLS distance, d_bb units)");
   error->add_flag("--json", error_args.json, "Print JSON on stdout");
 
+  RenderArgs render_args;
+  CLI::App* render = app.add_subcommand("render", "Render surfels to a PNG: shaded splats, colours, an attribute or the error");
+  render->add_option("in", render_args.in, "Input surfels or mesh")->required();
+  render->add_option("out", render_args.out, "Output .png")->required();
+  render->add_option("--color", render_args.color, "auto | color | attr | normal | shading | error")
+      ->default_val("auto")
+      ->check(CLI::IsMember({"auto", "color", "attr", "normal", "shading", "error"}));
+  render->add_option("--attribute", render_args.attribute, "Extra property to colour by (with a legend)");
+  render->add_option("--ref", render_args.ref, "Reference surfels or mesh for --color error (per-surfel MLS distance, d_bb)");
+  render->add_option("--view", render_args.view, "AZIMUTH,ELEVATION of the camera in degrees (default 30,20)");
+  render->add_option("--size", render_args.size, "WIDTHxHEIGHT in pixels (default 800x800)");
+  render->add_option("--range", render_args.range, "MIN,MAX of the colour map (default: minimum, 99th percentile)");
+  render->add_flag("--no-legend", render_args.no_legend, "No colour bar");
+  render->add_flag("--json", render_args.json, "Print JSON on stdout");
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -676,5 +799,6 @@ int main(int argc, char** argv) {
   if (compress->parsed()) return runCompress(comp);
   if (decompress->parsed()) return runDecompress(decomp, output);
   if (error->parsed()) return runError(error_args);
+  if (render->parsed()) return runRender(render_args);
   return kExitUsage;
 }

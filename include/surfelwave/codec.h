@@ -25,6 +25,11 @@ struct CompressOptions {
   // floor(bits_per_surfel · N / 8) bytes instead. Without a limit the stream runs to `precision`.
   std::size_t bytes = 0;
   double bits_per_surfel = 0.0;
+  // Instead of a size: the smallest file whose decoded surface has the paper's E_RMS (MLS error,
+  // d_bb units, metrics.h) at most this, found by bisecting the size (about 10 decodes and
+  // error evaluations). When even the full precision misses it, that file is returned and
+  // CompressReport::max_error_met is false.
+  double max_error = 0.0;
   double precision = 1e-7;  // finest coded threshold, in d_bb units (weighted domain)
   bool color = true;          // code the colour when the input has it
   double color_weight = 0.1;  // colour (0..1) is coded as color × color_weight against geometry ÷ d_bb
@@ -59,6 +64,9 @@ struct CompressReport {
   std::size_t bytes = 0;
   double bits_per_surfel = 0.0;
   int planes = 0;
+  double e_rms = 0.0;           // with max_error: E_RMS of the returned file
+  bool max_error_met = false;   // with max_error: e_rms ≤ max_error
+  int rate_search_steps = 0;    // with max_error: files decoded and measured
   std::vector<StageTime> stages;
 };
 

@@ -8,6 +8,7 @@
 
 #include "surfelwave/generate.h"
 #include "sphere/icosphere.h"
+#include "surfelwave/metrics.h"
 #include "surfelwave/prep.h"
 #include "util/knn.h"
 
@@ -215,6 +216,38 @@ TEST(Codec, AHoleIsTrimmedByTheMaskAndAClosedSurfaceSendsNone) {
   ASSERT_TRUE(whole.ok());
   EXPECT_EQ(closed.trimmed_vertices, 0u);
   EXPECT_EQ((*whole)[15], 0);
+}
+
+TEST(Codec, MaxErrorFindsASmallFileThatMeetsIt) {
+  // The target: twice the error at full precision.
+  Result<MlsError> floor = mlsError(blob(), decoded(compressed(0)).surfels);
+  ASSERT_TRUE(floor.ok());
+  const double target = 2.0 * floor->e_rms;
+  CompressOptions options;
+  options.max_error = target;
+  CompressReport report;
+  Result<std::vector<uint8_t>> file = compress(blob(), options, &report);
+  ASSERT_TRUE(file.ok()) << file.status().toString();
+  ASSERT_TRUE(report.max_error_met) << report.e_rms << " for " << target;
+  EXPECT_LE(report.e_rms, target);
+  EXPECT_LT(file->size(), compressed(0).size() / 2);
+  EXPECT_GT(report.rate_search_steps, 3);
+  // The reported error is that of the returned file.
+  Result<MlsError> e = mlsError(blob(), decoded(*file).surfels);
+  ASSERT_TRUE(e.ok());
+  EXPECT_DOUBLE_EQ(e->e_rms, report.e_rms);
+  // About 2 % fewer bytes miss the target (the search stops at 1 % steps; E_RMS is not
+  // strictly monotone in the size, so allow one near miss).
+  Result<std::vector<uint8_t>> smaller = compress(blob(), CompressOptions{.bytes = file->size() * 97 / 100});
+  ASSERT_TRUE(smaller.ok());
+  Result<MlsError> worse = mlsError(blob(), decoded(*smaller).surfels);
+  EXPECT_GT(worse->e_rms, 0.9 * report.e_rms);
+  // An unreachable target returns the full-precision file, flagged.
+  CompressReport missed;
+  options.max_error = 1e-9;
+  ASSERT_TRUE(compress(blob(), options, &missed).ok());
+  EXPECT_FALSE(missed.max_error_met);
+  EXPECT_GT(missed.e_rms, 1e-9);
 }
 
 TEST(Codec, RefusesTooSmallABudgetAndTooFewSurfels) {
