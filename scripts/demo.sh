@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The demo job of `make demo`: a generated coloured genus-0 surface, compressed at three rates,
-# decoded, and measured against the original. Usage: scripts/demo.sh BUILD_DIR OUT_DIR
+# decoded, measured against the original, and rendered (original, each decoded rate, and the
+# per-surfel error at the lowest rate). Usage: scripts/demo.sh BUILD_DIR OUT_DIR
 set -euo pipefail
 build=${1:-build}
 out=${2:-$build/demo}
@@ -20,5 +21,10 @@ print(f'{bpp:<8} {enc["bytes"]:>8} {err["e_rms_dbb"]:>10.3e} {err["d2_psnr"]:>12
       f'{"-" if y is None else format(y, ".2f"):>10} {enc["ms"]:>10.0f} {dec["ms"]:>10.0f}')
 PY
 done
+view=(--view 30,20 --size 480x480)
+"$sw" render "$out/blob.ply" "$out/blob.png" "${view[@]}" >/dev/null
+for bpp in 0.25 1 4; do "$sw" render "$out/blob-$bpp.ply" "$out/blob-$bpp.png" "${view[@]}" >/dev/null; done
+"$sw" render "$out/blob-0.25.ply" "$out/blob-0.25-error.png" --color error --ref "$out/blob.ply" "${view[@]}" >/dev/null
 echo
 echo "Decoded surfels: $out/blob-*.ply (open in MeshLab or CloudCompare); streams: $out/blob-*.sfw"
+echo "Renders: $out/blob.png (original), $out/blob-{0.25,1,4}.png (decoded), $out/blob-0.25-error.png (error)"
