@@ -6,8 +6,10 @@
 
 #include <Eigen/LU>
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 
 #include "coding/container.h"
 #include "coding/trim_mask.h"
@@ -46,6 +48,9 @@ class StageClock {
   std::chrono::steady_clock::time_point start_;
 };
 
+// A map folded on more surfels than this is refused (kNotGenusZero) unless allow_folds.
+constexpr double kMaxFoldedFraction = 0.01;
+
 int gridLevelFor(std::size_t surfels, int offset) {
   int j = 0;
   while (j < kMaxLevel && Icosphere::vertexCount(j) <= surfels) ++j;
@@ -83,9 +88,8 @@ void butterflyRefine(const Icosphere& sphere, int from, Eigen::MatrixXd& signal)
 
 // far[v]: grid vertex v (at its resampled position) lies farther than factor × the nearest
 // surfel's radius from every surfel.
-std::vector<uint8_t> farFromSurfels(const SurfelSet& surfels, const std::vector<Eigen::Vector3d>& grid_positions,
-                                    double factor) {
-  const PointKdTree tree(surfels.position);
+std::vector<uint8_t> farFromSurfels(const SurfelSet& surfels, const PointKdTree& tree,
+                                    const std::vector<Eigen::Vector3d>& grid_positions, double factor) {
   std::vector<uint8_t> far(grid_positions.size());
 #pragma omp parallel for schedule(static)
   for (std::size_t v = 0; v < grid_positions.size(); ++v) {
@@ -110,6 +114,30 @@ std::vector<uint8_t> trimFlags(const std::vector<uint8_t>& far, const Icosphere&
   std::vector<uint8_t> trimmed(regions);
   for (std::size_t t = 0; t < regions; ++t) trimmed[t] = 2 * far_count[t] > size[t];
   return trimmed;
+}
+
+// The fraction of grid triangles whose pulled-back triangle (at the resampled positions) faces
+// against the nearest surfel's normal, counted against the majority orientation.
+double flippedTriangleFraction(const SurfelSet& surfels, const PointKdTree& tree,
+                               const std::vector<Eigen::Vector3d>& positions,
+                               const std::vector<std::array<int32_t, 3>>& triangles) {
+  std::size_t along = 0, against = 0;
+#pragma omp parallel for schedule(static) reduction(+ : along, against)
+  for (std::size_t t = 0; t < triangles.size(); ++t) {
+    const Eigen::Vector3d& a = positions[std::size_t(triangles[t][0])];
+    const Eigen::Vector3d& b = positions[std::size_t(triangles[t][1])];
+    const Eigen::Vector3d& c = positions[std::size_t(triangles[t][2])];
+    const Eigen::Vector3d normal = (b - a).cross(c - a);
+    if (!(normal.squaredNorm() > 0.0)) continue;
+    uint32_t nearest = 0;
+    double d2 = 0.0;
+    tree.knn((a + b + c) / 3.0, 1, &nearest, &d2);
+    if (normal.dot(surfels.normal[nearest]) >= 0.0)
+      ++along;
+    else
+      ++against;
+  }
+  return along + against == 0 ? 0.0 : double(std::min(along, against)) / double(along + against);
 }
 
 // kept[v] for the vertices of `grid` from the mask-level flags.
@@ -227,12 +255,24 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
   r.resample_fallback = resample_report.fallback_targets;
   std::size_t limit = options.bytes;
   if (options.bits_per_surfel > 0.0) limit = std::size_t(std::floor(options.bits_per_surfel * double(n) / 8.0));
+  std::vector<Eigen::Vector3d> grid_positions(grid->vertices().size());
+  for (std::size_t v = 0; v < grid_positions.size(); ++v)
+    grid_positions[v] = center + double(header.scale) * signal->block<1, 3>(Eigen::Index(v), 0).transpose();
+  const PointKdTree surfel_tree(work.position);
+  r.flipped_grid_fraction = flippedTriangleFraction(work, surfel_tree, grid_positions, grid->triangles(level));
+  if (options.sphere.empty() && r.mapping.folded_fraction > kMaxFoldedFraction && !options.allow_folds) {
+    char evidence[160];
+    std::snprintf(evidence, sizeof evidence, "%.1f %% of the surfels and %.1f %% of the grid triangles",
+                  100.0 * r.mapping.folded_fraction, 100.0 * r.flipped_grid_fraction);
+    return Status(ErrorCode::kNotGenusZero,
+                  std::string("compress: the spherical map stays folded on ") + evidence +
+                      " (pulled back onto the surface). A genus-0 surface maps onto the sphere without folds, so "
+                      "this one probably has a handle or a tunnel (genus > 0), or is sampled too sparsely for the "
+                      "surfel graph to follow it; allow_folds (--allow-folds) codes it anyway, badly");
+  }
   std::vector<uint8_t> trim_block;  // the mask's size (LEB128), its level, then the mask
   if (options.trim_holes) {
-    std::vector<Eigen::Vector3d> grid_positions(grid->vertices().size());
-    for (std::size_t v = 0; v < grid_positions.size(); ++v)
-      grid_positions[v] = center + double(header.scale) * signal->block<1, 3>(Eigen::Index(v), 0).transpose();
-    const std::vector<uint8_t> far = farFromSurfels(work, grid_positions, options.trim_factor);
+    const std::vector<uint8_t> far = farFromSurfels(work, surfel_tree, grid_positions, options.trim_factor);
     // The finest mask level whose mask costs at most a share of the coefficient budget: J at
     // 1/64, J − 1 at 1/32, J − 2 at 1/16; else none.
     const std::size_t budget = limit > containerHeaderSize(channels) ? limit - containerHeaderSize(channels) : 0;

@@ -298,13 +298,29 @@ struct MapArgs {
   std::string scale = "fitted";
 };
 
+// A mesh input whose faces say it is not one genus-0 surface (a sphere, possibly with holes).
+sw::Status checkGenusZero(const std::string& path, const sw::MeshTopology& topology) {
+  if (topology.components == 0 || topology.genus == 0) return sw::Status::okStatus();
+  if (topology.components > 1)
+    return sw::Status(sw::ErrorCode::kDisconnected, path + ": the mesh falls apart into " +
+                                                        std::to_string(topology.components) + " pieces (" +
+                                                        sw::describeTopology(topology) +
+                                                        "); surfelwave codes one genus-0 surface");
+  return sw::Status(sw::ErrorCode::kNotGenusZero,
+                    path + ": the mesh is not genus 0 (" + sw::describeTopology(topology) +
+                        "); surfelwave codes one genus-0 surface (a sphere, possibly with holes). A handle or "
+                        "tunnel has no fold-free map onto the sphere");
+}
+
 int runMap(const MapArgs& a, const OutputOptions& output) {
   const auto start = std::chrono::steady_clock::now();
   if (sw::Status s = checkPlyOutput(a.out); !s.ok()) return fail(s);
   sw::ReadReport read;
-  sw::Result<sw::SurfelSet> surfels = sw::loadSurfels(a.in, &read);
+  sw::MeshTopology topology;
+  sw::Result<sw::SurfelSet> surfels = sw::loadSurfels(a.in, &read, &topology);
   if (!surfels.ok()) return fail(surfels.status());
   printWarnings(read);
+  if (sw::Status s = checkGenusZero(a.in, topology); !s.ok()) return fail(s);
   sw::MappingOptions options;
   options.references = a.refs;
   options.baseline = a.baseline;
@@ -346,6 +362,11 @@ int runMap(const MapArgs& a, const OutputOptions& output) {
     std::fprintf(stderr, "surfelwave: mapping error (eq. 3, RMS) %.4f, folded %.4f%%, scale %.6g, %.0f ms\n",
                  report.mapping_error_rms, 100.0 * report.folded_fraction, map->scale, millisecondsSince(start));
   }
+  if (report.folded_fraction > 0.01)
+    std::fprintf(stderr,
+                 "surfelwave: warning: the map stays folded on %.1f %% of the surfels; a genus-0 surface maps without "
+                 "folds, so this one probably has a handle or a tunnel, or is sampled too sparsely\n",
+                 100.0 * report.folded_fraction);
   return 0;
 }
 
@@ -373,6 +394,7 @@ struct CompressArgs {
   bool no_color = false;
   int level_offset = 0;
   bool no_trim = false;
+  bool allow_folds = false;
   std::string sphere;  // a `map` output whose u_x u_y u_z are used instead of mapping again
   bool json = false;
 };
@@ -395,9 +417,12 @@ sw::Result<sw::SpherePoints> readSphere(const std::string& path, std::size_t exp
 int runCompress(const CompressArgs& a) {
   const auto start = std::chrono::steady_clock::now();
   sw::ReadReport read;
-  sw::Result<sw::SurfelSet> surfels = sw::loadSurfels(a.in, &read);
+  sw::MeshTopology topology;
+  sw::Result<sw::SurfelSet> surfels = sw::loadSurfels(a.in, &read, &topology);
   if (!surfels.ok()) return fail(surfels.status());
   printWarnings(read);
+  if (!a.allow_folds)
+    if (sw::Status s = checkGenusZero(a.in, topology); !s.ok()) return fail(s);
   sw::CompressOptions options;
   options.bits_per_surfel = a.bpp;
   options.bytes = a.bytes;
@@ -407,6 +432,7 @@ int runCompress(const CompressArgs& a) {
   options.level_offset = a.level_offset;
   options.mapping.references = a.refs;
   options.trim_holes = !a.no_trim;
+  options.allow_folds = a.allow_folds;
   if (!a.sphere.empty()) {
     sw::Result<sw::SpherePoints> sphere = readSphere(a.sphere, surfels->size());
     if (!sphere.ok()) return fail(sphere.status());
@@ -436,6 +462,7 @@ int runCompress(const CompressArgs& a) {
         .add("mapping_error_rms", report.mapping.mapping_error_rms)
         .add("folded_fraction", report.mapping.folded_fraction)
         .add("resample_fallback", report.resample_fallback)
+        .add("flipped_grid_fraction", report.flipped_grid_fraction)
         .add("trimmed_vertices", report.trimmed_vertices)
         .add("trim_mask_bytes", report.trim_mask_bytes)
         .add("stages", stagesJson(report.stages))
@@ -745,6 +772,8 @@ int main(int argc, char** argv) {
   compress->add_option("--level-offset", comp.level_offset, "Grid level relative to the first with more vertices than surfels")
       ->default_val(0)
       ->check(CLI::Range(-3, 3));
+  compress->add_flag("--allow-folds", comp.allow_folds,
+                     "Code a surface that is not genus 0 (or whose map stays folded) anyway");
   compress->add_flag("--no-trim", comp.no_trim, "Keep the grid over the input's holes (no hole mask)");
   compress->add_option("--sphere", comp.sphere, "Reuse a map: the u_x u_y u_z of a `surfelwave map` output of the same input");
   compress->add_flag("--json", comp.json, "Print a JSON report on stdout");

@@ -38,6 +38,9 @@ struct CompressOptions {
   // trim_factor × the nearest surfel's radius from every surfel); the decoder drops them.
   bool trim_holes = true;
   double trim_factor = 2.0;
+  // A map that stays folded on more than 1 % of the surfels (the surface is probably not genus 0)
+  // is refused with kNotGenusZero; this codes it anyway.
+  bool allow_folds = false;
   MappingOptions mapping;
   // A map computed before (e.g. by `surfelwave map`): one unit vector per surfel. Empty: compress
   // maps the surfels itself with `mapping`. The same map gives the same stream.
@@ -57,6 +60,7 @@ struct CompressReport {
   int channels = 0;
   MappingReport mapping;
   std::size_t resample_fallback = 0;  // grid vertices outside every Shepard radius
+  double flipped_grid_fraction = 0.0; // grid triangles facing against the surface when pulled back
   std::size_t trimmed_vertices = 0;   // grid vertices the decoder drops (holes of the input)
   std::size_t trim_mask_bytes = 0;    // their mask, at the start of the stream
   std::size_t header_bytes = 0;
@@ -70,7 +74,8 @@ struct CompressReport {
   std::vector<StageTime> stages;
 };
 
-// Needs one connected genus-0 surface (kDisconnected otherwise); estimates missing normals and radii.
+// Needs one connected genus-0 surface (kDisconnected or kNotGenusZero otherwise, with the
+// evidence in the message); estimates missing normals and radii.
 Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOptions& options = {},
                                       CompressReport* report = nullptr);
 

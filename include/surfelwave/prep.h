@@ -2,7 +2,9 @@
 // normal and radius estimation, neighbour spacing.
 #pragma once
 
+#include <cstddef>
 #include <cstdint>
+#include <string>
 
 #include "surfelwave/io.h"
 #include "surfelwave/status.h"
@@ -55,7 +57,21 @@ Status completeAttributes(SurfelSet& surfels, ReadReport* report = nullptr);
 // Median over surfels of the distance to the nearest other surfel (0 for fewer than 2).
 double medianSpacing(const SurfelSet& surfels);
 
+// The topology of a triangle mesh, from its faces (unreferenced vertices do not count).
+struct MeshTopology {
+  std::size_t components = 0;          // pieces joined by faces
+  std::size_t boundary_loops = 0;      // groups of connected boundary edges (edges with one face)
+  std::size_t boundary_edges = 0;
+  std::size_t non_manifold_edges = 0;  // edges with more than two faces
+  std::ptrdiff_t euler = 0;            // χ = V − E + F
+  int genus = -1;                      // (2 − boundary loops − χ) / 2 for one manifold piece, else −1
+};
+MeshTopology meshTopology(const Mesh& mesh);
+// "genus 1, Euler characteristic 0, 0 boundary loops, 1 component".
+std::string describeTopology(const MeshTopology& topology);
+
 // Reads any supported file as surfels: meshes through meshToSurfels, then completeAttributes.
-Result<SurfelSet> loadSurfels(const std::string& path, ReadReport* report = nullptr);
+// A file with faces also gives its topology in *topology (else topology->components = 0).
+Result<SurfelSet> loadSurfels(const std::string& path, ReadReport* report = nullptr, MeshTopology* topology = nullptr);
 
 }  // namespace surfelwave

@@ -30,6 +30,7 @@ enum class ErrorCode : int {
   kInvalidArgument = 300,
   // 4xx: the surface is not what the method needs.
   kDisconnected = 400,      // the surfels fall apart into several pieces
+  kNotGenusZero = 401,      // a handle or tunnel (or a map that cannot be made fold-free)
   // 5xx: compressed streams.
   kCorruptStream = 500,     // a checksum mismatch or a value no encoder writes
   kNewerVersion = 501,      // written by a newer major version of the format

@@ -69,9 +69,10 @@ Status completeAttributes(SurfelSet& surfels, ReadReport* report) {
   return Status();
 }
 
-Result<SurfelSet> loadSurfels(const std::string& path, ReadReport* report) {
+Result<SurfelSet> loadSurfels(const std::string& path, ReadReport* report, MeshTopology* topology) {
   Result<Mesh> mesh = readMesh(path, report);
   if (!mesh.ok()) return mesh.status();
+  if (topology) *topology = mesh->hasFaces() ? meshTopology(*mesh) : MeshTopology{};
   Result<SurfelSet> surfels = meshToSurfels(*mesh, report);
   if (!surfels.ok()) return Status(surfels.status().code(), path + ": " + surfels.status().message());
   if (Status s = completeAttributes(*surfels, report); !s.ok()) return Status(s.code(), path + ": " + s.message());

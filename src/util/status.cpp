@@ -20,6 +20,7 @@ const char* errorCodeName(ErrorCode code) {
     case ErrorCode::kMissingProperty: return "missing_property";
     case ErrorCode::kInvalidArgument: return "invalid_argument";
     case ErrorCode::kDisconnected: return "disconnected";
+    case ErrorCode::kNotGenusZero: return "not_genus_0";
     case ErrorCode::kCorruptStream: return "corrupt_stream";
     case ErrorCode::kNewerVersion: return "newer_version";
     case ErrorCode::kStreamMismatch: return "stream_mismatch";

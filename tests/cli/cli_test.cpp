@@ -10,6 +10,7 @@
 #include <string>
 #include <sys/wait.h>
 
+#include "surfelwave/generate.h"
 #include "surfelwave/io.h"
 
 namespace surfelwave {
@@ -201,6 +202,29 @@ TEST(Cli, MapWritesUnitVectorsAndErrorsAndRefusesTwoPieces) {
   EXPECT_NE(refused.err.find("fall apart into 2 pieces"), std::string::npos) << refused.err;
   EXPECT_NE(refused.err.find("genus-0"), std::string::npos) << refused.err;
   EXPECT_FALSE(fs::exists(scratch() / "never-map.ply"));
+}
+
+TEST(Cli, CompressExplainsASurfaceThatIsNotGenusZero) {
+  // A torus mesh: its faces give the genus at once.
+  Result<Mesh> torus = generateMesh("torus", 24);
+  ASSERT_TRUE(torus.ok());
+  const fs::path mesh = scratch() / "torus-mesh.ply", points = scratch() / "torus-points.ply";
+  ASSERT_TRUE(writePlyMesh(mesh.string(), torus->vertices, torus->triangles).ok());
+  CliRun r = run("compress " + mesh.string() + " " + (scratch() / "never-torus.sfw").string() + " --bpp 1");
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("error 401 (not_genus_0)"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("genus 1, Euler characteristic 0, 0 boundary loops, 1 component"), std::string::npos) << r.err;
+  // The same torus as a point set: the map that stays folded is the evidence.
+  ASSERT_EQ(run("generate torus " + points.string() + " --count 3000").exit_code, 0);
+  r = run("compress " + points.string() + " " + (scratch() / "never-torus.sfw").string() + " --bpp 1");
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("error 401 (not_genus_0)"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("stays folded on"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(scratch() / "never-torus.sfw"));
+  // --allow-folds codes it anyway.
+  EXPECT_EQ(run("compress " + points.string() + " " + (scratch() / "torus.sfw").string() + " --bpp 1 --allow-folds")
+                .exit_code,
+            0);
 }
 
 }  // namespace

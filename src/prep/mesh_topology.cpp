@@ -1,0 +1,71 @@
+// Topology of a triangle mesh from its faces alone: the counts behind "is this one genus-0
+// surface?", which the codec needs (a sphere, possibly with holes).
+#include <algorithm>
+#include <numeric>
+#include <unordered_map>
+
+#include "surfelwave/prep.h"
+
+namespace surfelwave {
+namespace {
+
+struct DisjointSets {
+  explicit DisjointSets(std::size_t n) : parent(n) { std::iota(parent.begin(), parent.end(), uint32_t(0)); }
+  uint32_t find(uint32_t v) {
+    while (parent[v] != v) v = parent[v] = parent[parent[v]];
+    return v;
+  }
+  void join(uint32_t a, uint32_t b) { parent[find(a)] = find(b); }
+  std::vector<uint32_t> parent;
+};
+
+}  // namespace
+
+MeshTopology meshTopology(const Mesh& mesh) {
+  MeshTopology t;
+  const std::size_t n = mesh.vertices.size();
+  std::vector<uint8_t> used(n, 0);
+  std::unordered_map<uint64_t, uint32_t> edge_faces;  // undirected edge → faces on it
+  edge_faces.reserve(3 * mesh.triangles.size());
+  DisjointSets pieces(n), loops(n);
+  for (const auto& tri : mesh.triangles)
+    for (int k = 0; k < 3; ++k) {
+      const uint32_t a = tri[std::size_t(k)], b = tri[std::size_t((k + 1) % 3)];
+      used[a] = 1;
+      pieces.join(a, b);
+      ++edge_faces[uint64_t(std::min(a, b)) << 32 | std::max(a, b)];
+    }
+  std::vector<uint8_t> on_boundary(n, 0);
+  for (const auto& [key, faces] : edge_faces) {
+    if (faces == 1) {
+      const auto a = uint32_t(key >> 32), b = uint32_t(key & 0xFFFFFFFFu);
+      ++t.boundary_edges;
+      loops.join(a, b);
+      on_boundary[a] = on_boundary[b] = 1;
+    } else if (faces > 2) {
+      ++t.non_manifold_edges;
+    }
+  }
+  std::size_t vertices = 0;
+  for (uint32_t v = 0; v < n; ++v) {
+    if (!used[v]) continue;
+    ++vertices;
+    if (pieces.find(v) == v) ++t.components;
+    if (on_boundary[v] && loops.find(v) == v) ++t.boundary_loops;
+  }
+  t.euler = std::ptrdiff_t(vertices) - std::ptrdiff_t(edge_faces.size()) + std::ptrdiff_t(mesh.triangles.size());
+  if (t.components == 1 && t.non_manifold_edges == 0) t.genus = int((2 - std::ptrdiff_t(t.boundary_loops) - t.euler) / 2);
+  return t;
+}
+
+std::string describeTopology(const MeshTopology& t) {
+  std::string s;
+  if (t.genus >= 0) s = "genus " + std::to_string(t.genus) + ", ";
+  s += "Euler characteristic " + std::to_string(t.euler) + ", " + std::to_string(t.boundary_loops) + " boundary loop" +
+       (t.boundary_loops == 1 ? "" : "s") + ", " + std::to_string(t.components) + " component" +
+       (t.components == 1 ? "" : "s");
+  if (t.non_manifold_edges > 0) s += ", " + std::to_string(t.non_manifold_edges) + " non-manifold edges";
+  return s;
+}
+
+}  // namespace surfelwave
