@@ -19,6 +19,7 @@
 #include "surfelwave/metrics.h"
 #include "surfelwave/prep.h"
 #include "transform/klt.h"
+#include "transform/local_frame.h"
 #include "transform/spherical_wavelet.h"
 #include "util/knn.h"
 
@@ -180,6 +181,43 @@ std::size_t keepVertices(const std::vector<uint8_t>& kept, SurfelSet& surfels, M
   return kept.size() - count;
 }
 
+// The KLT of local-frame mode: x, y, z keep their axes (the frames rotate them per vertex) and
+// only the colour channels are decorrelated.
+Klt kltWithGeometryInPlace(const Eigen::MatrixXd& signal, const std::vector<double>& weights) {
+  Klt klt = fitKlt(signal, weights);
+  klt.basis.setIdentity();
+  const Eigen::Index c = signal.cols();
+  if (c > 3) {
+    const Klt colour = fitKlt(signal.rightCols(c - 3), weights);
+    klt.basis.bottomRightCorner(c - 3, c - 3) = colour.basis;
+  }
+  return klt;
+}
+
+// Row weights of the coded coefficients: the basis norms (§2.6), and in local-frame mode the
+// tangential weights on columns 1 and 2 of the wavelet bands.
+void weightCoefficients(const SphericalWavelet& wavelet, bool local_frames, bool forward, Eigen::MatrixXd& c) {
+  const std::vector<double>& norms = wavelet.basisNorms();
+  for (Eigen::Index i = 0; i < c.rows(); ++i) {
+    if (forward)
+      c.row(i) *= norms[std::size_t(i)];
+    else
+      c.row(i) /= norms[std::size_t(i)];
+  }
+  if (!local_frames) return;
+  for (int j = 0; j < wavelet.level(); ++j) {
+    const auto first = Eigen::Index(Icosphere::vertexCount(j)), last = Eigen::Index(Icosphere::vertexCount(j + 1));
+    const double w = tangentialWeight(j, wavelet.level());
+    auto tangential = c.block(first, 1, last - first, 2);
+    if (forward)
+      tangential *= w;
+    else if (w > 0.0)
+      tangential /= w;
+    else
+      tangential.setZero();
+  }
+}
+
 Eigen::RowVectorXd headerMean(const ContainerHeader& header) {
   Eigen::RowVectorXd mean(header.channels());
   for (int k = 0; k < header.channels(); ++k) mean[k] = header.klt_mean[std::size_t(k)];
@@ -296,11 +334,15 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
 
   clock.begin("transform", 0.85);
   const std::shared_ptr<const SphericalWavelet> wavelet = SphericalWavelet::get(level);
-  quantiseKlt(fitKlt(*signal, wavelet->integrals(level)), header);
+  const bool local_frames = options.local_frames;
+  if (local_frames) header.flags |= kFlagLocalFrames;
+  quantiseKlt(local_frames ? kltWithGeometryInPlace(*signal, wavelet->integrals(level))
+                           : fitKlt(*signal, wavelet->integrals(level)),
+              header);
   Eigen::MatrixXd coefficients = (signal->rowwise() - headerMean(header)) * header.kltBasis();
   wavelet->forward(coefficients);
-  const std::vector<double>& norms = wavelet->basisNorms();
-  for (Eigen::Index i = 0; i < coefficients.rows(); ++i) coefficients.row(i) *= norms[std::size_t(i)];
+  if (local_frames) geometryToLocalFrames(*wavelet, coefficients);
+  weightCoefficients(*wavelet, local_frames, true, coefficients);
 
   clock.begin("code", 0.9);
   r.header_bytes = containerHeaderSize(channels);
@@ -430,8 +472,9 @@ Result<DecodedSurface> decompress(const uint8_t* data, std::size_t size, const D
   clock.begin("transform", 0.5);
   const std::shared_ptr<const SphericalWavelet> coded_wavelet = SphericalWavelet::get(coded_level);
   Eigen::MatrixXd& coded = decoded->coefficients;
-  const std::vector<double>& norms = coded_wavelet->basisNorms();
-  for (Eigen::Index i = 0; i < coded.rows(); ++i) coded.row(i) /= norms[std::size_t(i)];
+  const bool local_frames = (header.flags & kFlagLocalFrames) != 0;
+  weightCoefficients(*coded_wavelet, local_frames, false, coded);
+  if (local_frames) geometryFromLocalFrames(*coded_wavelet, coded);
   Eigen::MatrixXd signal;
   if (level <= coded_level) {
     coded_wavelet->inverse(coded, level);

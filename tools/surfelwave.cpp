@@ -395,6 +395,7 @@ struct CompressArgs {
   int level_offset = 0;
   bool no_trim = false;
   bool allow_folds = false;
+  bool xyz_details = false;
   std::string sphere;  // a `map` output whose u_x u_y u_z are used instead of mapping again
   bool json = false;
 };
@@ -433,6 +434,7 @@ int runCompress(const CompressArgs& a) {
   options.mapping.references = a.refs;
   options.trim_holes = !a.no_trim;
   options.allow_folds = a.allow_folds;
+  options.local_frames = !a.xyz_details;
   if (!a.sphere.empty()) {
     sw::Result<sw::SpherePoints> sphere = readSphere(a.sphere, surfels->size());
     if (!sphere.ok()) return fail(sphere.status());
@@ -774,6 +776,8 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(-3, 3));
   compress->add_flag("--allow-folds", comp.allow_folds,
                      "Code a surface that is not genus 0 (or whose map stays folded) anyway");
+  compress->add_flag("--xyz-details", comp.xyz_details,
+                     "Code geometry details in x, y, z (the paper) instead of local frames");
   compress->add_flag("--no-trim", comp.no_trim, "Keep the grid over the input's holes (no hole mask)");
   compress->add_option("--sphere", comp.sphere, "Reuse a map: the u_x u_y u_z of a `surfelwave map` output of the same input");
   compress->add_flag("--json", comp.json, "Print a JSON report on stdout");

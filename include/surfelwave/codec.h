@@ -41,6 +41,9 @@ struct CompressOptions {
   // A map that stays folded on more than 1 % of the surfels (the surface is probably not genus 0)
   // is refused with kNotGenusZero; this codes it anyway.
   bool allow_folds = false;
+  // Code the geometry details in local (normal, tangent, tangent) frames, the tangential parts
+  // with fewer bits (ALGORITHMS.md §10.1).
+  bool local_frames = true;
   MappingOptions mapping;
   // A map computed before (e.g. by `surfelwave map`): one unit vector per surfel. Empty: compress
   // maps the surfels itself with `mapping`. The same map gives the same stream.

@@ -128,7 +128,7 @@ Result<ContainerView> readContainer(const uint8_t* data, std::size_t size, const
   if (h.level > kMaxLevel) return corrupt(name, 12, "grid level " + std::to_string(h.level) + " exceeds " + std::to_string(kMaxLevel));
   if ((h.layout & ~(kLayoutGeometry | kLayoutColor)) != 0 || h.layout == 0)
     return corrupt(name, 14, "unknown channel layout " + std::to_string(h.layout));
-  if ((h.flags & ~kFlagTrimMask) != 0) return corrupt(name, 15, "unknown header flags " + std::to_string(h.flags));
+  if ((h.flags & ~(kFlagTrimMask | kFlagLocalFrames)) != 0) return corrupt(name, 15, "unknown header flags " + std::to_string(h.flags));
   if (channels != h.channels())
     return corrupt(name, 13, std::to_string(channels) + " channels do not match the layout");
   // Fields a newer minor version appends sit between the known ones and the checksums; skip them.

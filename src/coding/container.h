@@ -21,7 +21,8 @@ inline constexpr int kMaxChannels = 8;
 
 enum ChannelLayout : uint8_t { kLayoutGeometry = 1, kLayoutColor = 2 };
 // Header flags (version 1.1). kFlagTrimMask: the stream starts with a hole-trimming mask.
-enum ContainerFlags : uint8_t { kFlagTrimMask = 1 };
+// kFlagLocalFrames: the geometry wavelet coefficients are in local frames (docs/FORMAT.md §4.4).
+enum ContainerFlags : uint8_t { kFlagTrimMask = 1, kFlagLocalFrames = 2 };
 
 struct ContainerHeader {
   uint8_t major = kFormatMajor;

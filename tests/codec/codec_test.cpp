@@ -199,7 +199,7 @@ TEST(Codec, AHoleIsTrimmedByTheMaskAndAClosedSurfaceSendsNone) {
   EXPECT_LT(with.trim_mask_bytes, 60u);
   EXPECT_EQ(without.trimmed_vertices, 0u);
   EXPECT_EQ(trimmed->size(), 3000u);
-  EXPECT_EQ((*trimmed)[15], kFlagTrimMaskForTests);
+  EXPECT_EQ((*trimmed)[15] & kFlagTrimMaskForTests, kFlagTrimMaskForTests);
   const DecodedSurface a = decoded(*trimmed), b = decoded(*untrimmed);
   EXPECT_EQ(a.surfels.size() + with.trimmed_vertices, Icosphere::vertexCount(with.level));
   EXPECT_EQ(b.surfels.size(), Icosphere::vertexCount(with.level));
@@ -215,7 +215,7 @@ TEST(Codec, AHoleIsTrimmedByTheMaskAndAClosedSurfaceSendsNone) {
   Result<std::vector<uint8_t>> whole = compress(blob(), CompressOptions{.bytes = 3000}, &closed);
   ASSERT_TRUE(whole.ok());
   EXPECT_EQ(closed.trimmed_vertices, 0u);
-  EXPECT_EQ((*whole)[15], 0);
+  EXPECT_EQ((*whole)[15] & kFlagTrimMaskForTests, 0);
 }
 
 TEST(Codec, MaxErrorFindsASmallFileThatMeetsIt) {
@@ -248,6 +248,22 @@ TEST(Codec, MaxErrorFindsASmallFileThatMeetsIt) {
   ASSERT_TRUE(compress(blob(), options, &missed).ok());
   EXPECT_FALSE(missed.max_error_met);
   EXPECT_GT(missed.e_rms, 1e-9);
+}
+
+TEST(Codec, LocalFramesBeatXyzDetailsAndAreFlagged) {
+  // The blob's error at three rates, with and without local frames.
+  for (std::size_t bytes : {600, 1500, 4000}) {
+    CompressOptions options;
+    options.bytes = bytes;
+    options.color = false;
+    Result<std::vector<uint8_t>> local = compress(blob(), options);
+    options.local_frames = false;
+    Result<std::vector<uint8_t>> xyz = compress(blob(), options);
+    ASSERT_TRUE(local.ok() && xyz.ok());
+    EXPECT_EQ((*local)[15] & 2, 2);
+    EXPECT_EQ((*xyz)[15] & 2, 0);
+    EXPECT_LT(symmetricError(blob(), decoded(*local).surfels), symmetricError(blob(), decoded(*xyz).surfels)) << bytes;
+  }
 }
 
 TEST(Codec, RefusesTooSmallABudgetAndTooFewSurfels) {

@@ -118,12 +118,12 @@ TEST(Container, TheTrimFlagIsKeptAndUnknownFlagsAreRefused) {
   Result<ContainerView> view = readContainer(file.data(), file.size());
   ASSERT_TRUE(view.ok()) << view.status().toString();
   EXPECT_EQ(view->header.flags, kFlagTrimMask);
-  h.flags = 2;
+  h.flags = 4;
   const std::vector<uint8_t> unknown = writeContainer(h, stream.data(), stream.size());
   Result<ContainerView> refused = readContainer(unknown.data(), unknown.size(), "f.sfw");
   ASSERT_FALSE(refused.ok());
   EXPECT_EQ(refused.status().code(), ErrorCode::kCorruptStream);
-  EXPECT_NE(refused.status().message().find("unknown header flags 2"), std::string::npos) << refused.status().message();
+  EXPECT_NE(refused.status().message().find("unknown header flags 4"), std::string::npos) << refused.status().message();
 }
 
 TEST(Container, ANewerMajorVersionIsRefusedAndANewerMinorIsRead) {
