@@ -1,5 +1,6 @@
-// A frozen .sfw (format 1.0, made once by `surfelwave compress` of a generated ellipsoid at 400
-// bytes) must keep decoding to the same surface: the hashes change only with a format version.
+// Frozen .sfw files must keep decoding to the same surface: the hashes change only with a format
+// version. 1.0: `surfelwave compress` of a generated ellipsoid at 400 bytes. 1.1: a generated blob
+// (`generate blob --count 3000 --seed 3`, 2,501 surfels with z below 80 % of its height), at 600 bytes: hole mask and local frames.
 #include <gtest/gtest.h>
 
 #include <cstring>
@@ -16,18 +17,8 @@ uint64_t fnv1a(const void* data, std::size_t size, uint64_t h = 1469598103934665
   return h;
 }
 
-TEST(GoldenStream, Version1DecodesToTheFrozenSurface) {
-  Result<std::string> bytes = readFile(std::string(SURFELWAVE_TEST_DATA) + "/golden-v1.0-ellipsoid-color-400.sfw");
-  ASSERT_TRUE(bytes.ok()) << bytes.status().toString();
-  ASSERT_EQ(bytes->size(), 400u);
-  DecompressReport report;
-  Result<DecodedSurface> out =
-      decompress(reinterpret_cast<const uint8_t*>(bytes->data()), bytes->size(), {}, &report);
-  ASSERT_TRUE(out.ok()) << out.status().toString();
-  EXPECT_EQ(report.coded_level, 4);
-  EXPECT_EQ(out->surfels.size(), 2562u);
-  ASSERT_TRUE(out->surfels.hasColors());
-  // Positions rounded to float, colours to 8 bits: what a PLY of the result holds.
+// Positions rounded to float, colours to 8 bits: what a PLY of the result holds.
+uint64_t surfaceHash(const DecodedSurface* out) {
   uint64_t h = fnv1a(nullptr, 0);
   for (std::size_t i = 0; i < out->surfels.size(); ++i) {
     const Eigen::Vector3f p = out->surfels.position[i].cast<float>();
@@ -36,7 +27,36 @@ TEST(GoldenStream, Version1DecodesToTheFrozenSurface) {
     for (int k = 0; k < 3; ++k) rgb[k] = uint8_t(std::lround(out->surfels.color[i][k] * 255.0f));
     h = fnv1a(rgb, 3, h);
   }
-  EXPECT_EQ(h, 0xab8edfc3079588bdull);
+  return h;
+}
+
+Result<DecodedSurface> decodeFile(const std::string& name, std::size_t size, DecompressReport* report) {
+  Result<std::string> bytes = readFile(std::string(SURFELWAVE_TEST_DATA) + "/" + name);
+  if (!bytes.ok()) return bytes.status();
+  EXPECT_EQ(bytes->size(), size);
+  EXPECT_EQ(uint8_t((*bytes)[5]), name.find("v1.0") != std::string::npos ? 0 : 1);  // minor version
+  return decompress(reinterpret_cast<const uint8_t*>(bytes->data()), bytes->size(), {}, report);
+}
+
+TEST(GoldenStream, Version1DecodesToTheFrozenSurface) {
+  DecompressReport report;
+  Result<DecodedSurface> out = decodeFile("golden-v1.0-ellipsoid-color-400.sfw", 400, &report);
+  ASSERT_TRUE(out.ok()) << out.status().toString();
+  EXPECT_EQ(report.coded_level, 4);
+  EXPECT_EQ(out->surfels.size(), 2562u);
+  ASSERT_TRUE(out->surfels.hasColors());
+  EXPECT_EQ(surfaceHash(&*out), 0xab8edfc3079588bdull);
+}
+
+TEST(GoldenStream, Version1_1WithHoleMaskAndLocalFramesDecodesToTheFrozenSurface) {
+  DecompressReport report;
+  Result<DecodedSurface> out = decodeFile("golden-v1.1-open-blob-color-600.sfw", 600, &report);
+  ASSERT_TRUE(out.ok()) << out.status().toString();
+  EXPECT_EQ(report.coded_level, 4);
+  EXPECT_GT(report.trimmed_vertices, 0u);
+  EXPECT_EQ(out->surfels.size() + report.trimmed_vertices, 2562u);
+  ASSERT_TRUE(out->surfels.hasColors());
+  EXPECT_EQ(surfaceHash(&*out), 0x91e4771abcd6941bull);
 }
 
 }  // namespace
