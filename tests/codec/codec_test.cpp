@@ -41,17 +41,25 @@ double diagonal(const SurfelSet& s) {
   return (hi - lo).norm();
 }
 
-// RMS point-to-plane distance from every point of a to its nearest neighbour's tangent plane in b.
-double directedRms(const SurfelSet& a, const SurfelSet& b) {
+// Calls visit(p, nearest) for every point p of a with the index of its nearest point in b.
+template <class Visit>
+void forEachNearest(const SurfelSet& a, const SurfelSet& b, Visit&& visit) {
   PointKdTree tree(b.position);
-  double sum = 0.0;
   for (const auto& p : a.position) {
     uint32_t index;
     double d2;
     tree.knn(p, 1, &index, &d2);
+    visit(p, index);
+  }
+}
+
+// RMS point-to-plane distance from every point of a to its nearest neighbour's tangent plane in b.
+double directedRms(const SurfelSet& a, const SurfelSet& b) {
+  double sum = 0.0;
+  forEachNearest(a, b, [&](const Eigen::Vector3d& p, uint32_t index) {
     const double h = (p - b.position[index]).dot(b.normal[index]);
     sum += h * h;
-  }
+  });
   return std::sqrt(sum / double(a.size()));
 }
 
@@ -173,14 +181,10 @@ SurfelSet openBlob() {
 
 // The largest distance from a decoded point to the nearest input point, in d_bb units.
 double farthestDecoded(const SurfelSet& input, const SurfelSet& decoded) {
-  PointKdTree tree(input.position);
   double worst = 0.0;
-  for (const auto& p : decoded.position) {
-    uint32_t index;
-    double d2;
-    tree.knn(p, 1, &index, &d2);
-    worst = std::max(worst, std::sqrt(d2));
-  }
+  forEachNearest(decoded, input, [&](const Eigen::Vector3d& p, uint32_t index) {
+    worst = std::max(worst, (p - input.position[index]).norm());
+  });
   return worst / diagonal(input);
 }
 
