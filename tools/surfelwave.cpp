@@ -296,6 +296,7 @@ struct MapArgs {
   std::size_t refs = 100;
   bool baseline = false, keep_folds = false;
   std::string scale = "fitted";
+  double barrier_weight = sw::FoldFreeOptions{}.barrier_weight;
 };
 
 // A mesh input whose faces say it is not one genus-0 surface (a sphere, possibly with holes).
@@ -325,6 +326,7 @@ int runMap(const MapArgs& a, const OutputOptions& output) {
   options.references = a.refs;
   options.baseline = a.baseline;
   options.remove_folds = !a.keep_folds;
+  options.fold_free.barrier_weight = a.barrier_weight;
   options.mds.scale = a.scale == "farthest-pair" ? sw::GeodesicScale::kFarthestPair
                       : a.scale == "median"      ? sw::GeodesicScale::kMedianEccentricity
                                                  : sw::GeodesicScale::kFitted;
@@ -750,6 +752,10 @@ int main(int argc, char** argv) {
   map->add_option("--scale", map_args.scale, "Geodesic scale: fitted | farthest-pair | median")
       ->default_val("fitted")
       ->check(CLI::IsMember({"fitted", "farthest-pair", "median"}));
+  map->add_option("--barrier-weight", map_args.barrier_weight,
+                  "Fold removal: weight of the conformality barrier against the stress (larger: less anisotropic)")
+      ->default_val(sw::FoldFreeOptions{}.barrier_weight)
+      ->check(CLI::PositiveNumber);
   output.addTo(map);
 
   CompressArgs comp;

@@ -99,6 +99,7 @@ Result<SpherePoints> baselineSphericalMds(const ReferenceSet& refs, const Spheri
 
 struct FoldFreeOptions {
   int max_iterations = 500;
+  double barrier_weight = 0.01;  // μ of the conformality barrier μ log² q against the stress (larger: less anisotropic)
   uint64_t seed = 1;
 };
 struct FoldFreeReport {
@@ -119,6 +120,7 @@ struct MappingOptions {
   std::size_t references = 100;
   bool baseline = false;     // the paper's Table 4 baseline instead of the dense method
   bool remove_folds = true;  // foldFreeMap after the MDS
+  double rebuild_folded = 0.01;  // an MDS map folded over more than this fraction is rebuilt, not repaired
   SurfelGraphOptions graph;  // `components` is ignored: stray pieces are bridged, real pieces refused
   SphericalMdsOptions mds;
   FoldFreeOptions fold_free;

@@ -14,8 +14,9 @@
 //    transformations (area centroid to the origin), which keep every orientation.
 // 2. Distance distortion, reduced with a barrier that keeps every local map oriented:
 //      E = Σ_t Σ_j w_tj (d_tj − δ_tj)² / Σ w δ²  +  μ · mean_i a_i log² q_i,
-//    δ = g / scale, w_tj = 1 / max(δ_tj, δ_min)² (relative errors, which eq. 3 measures, rather
-//    than S_D, which long distances dominate and whose relaxation §4.3b found to raise eq. 3),
+//    μ = FoldFreeOptions::barrier_weight, δ = g / scale, w_tj = 1 / max(δ_tj, δ_min)² (relative
+//    errors, which eq. 3 measures, rather than S_D, which long distances dominate and whose
+//    relaxation §4.3b found to raise eq. 3),
 //    a_i the surfel's area weight, q_i = 2 det M_i / |M_i|²_F ∈ (−1, 1] with M_i the
 //    least-squares 2×2 map of foldedFraction (surfel tangent plane → sphere tangent plane) in the
 //    surface metric. q is scale-free, so the barrier does not resist the inflation of the limbs
@@ -78,7 +79,6 @@ constexpr double kInf = std::numeric_limits<double>::infinity();
 
 // Tuning (chosen on the shared models; see the opening comment).
 constexpr double kDeltaMin = 0.05;    // relative-stress weights 1 / max(δ, δ_min)², arc in radians
-constexpr double kBarrierMu = 0.01;   // weight of the conformality barrier μ log² q
 constexpr double kUntangleQ0 = 0.1;   // untangling penalty ν (q0 − q)² below q0
 constexpr double kUntangleNu = 20.0;
 constexpr double kKeepFraction = 0.25;  // a step may not lower any q below this fraction of its value
@@ -252,7 +252,8 @@ enum class Penalty { kBarrier, kUntangle };
 
 class Objective {
  public:
-  Objective(const LocalMaps& maps, const ReferenceSet& refs, double scale) : maps_(maps), refs_(refs) {
+  Objective(const LocalMaps& maps, const ReferenceSet& refs, double scale, double barrier_weight)
+      : maps_(maps), refs_(refs), barrier_weight_(barrier_weight) {
     inv_scale_ = 1.0 / scale;
     n_ = maps.graph->vertexCount();
     refs_count_ = refs.indices.size();
@@ -364,9 +365,9 @@ class Objective {
     *curv = 0.0;
     if (penalty_ == Penalty::kBarrier) {
       const double l = std::log(q);
-      *slope = kBarrierMu * 2.0 * l / q;
-      *curv = kBarrierMu * 2.0 * (1.0 - l) / (q * q);
-      return kBarrierMu * l * l;
+      *slope = barrier_weight_ * 2.0 * l / q;
+      *curv = barrier_weight_ * 2.0 * (1.0 - l) / (q * q);
+      return barrier_weight_ * l * l;
     }
     if (q >= kUntangleQ0) return 0.0;
     *slope = -kUntangleNu * 2.0 * (kUntangleQ0 - q);
@@ -548,6 +549,7 @@ class Objective {
 
   const LocalMaps& maps_;
   const ReferenceSet& refs_;
+  double barrier_weight_;  // μ
   std::size_t n_ = 0, refs_count_ = 0;
   double inv_scale_ = 1.0, stress_norm_ = 0.0, min_q_ = 1.0;
   Penalty penalty_ = Penalty::kBarrier;
@@ -1213,7 +1215,7 @@ Result<SpherePoints> foldFreeMap(const SurfelSet& surfels, const SurfelGraph& gr
   auto log = [&](const char* step, const SpherePoints& x) { rep.stress.push_back({step, referenceStress(refs, x, scale)}); };
 
   const LocalMaps maps = buildLocalMaps(surfels, graph);
-  Objective objective(maps, refs, scale);
+  Objective objective(maps, refs, scale, options.barrier_weight);
   Minimizer minimizer;
   minimizer.graph = &graph;
   const int iterations = std::max(options.max_iterations, 1);

@@ -42,6 +42,9 @@ Result<SphereMap> mapToSphere(const SurfelSet& surfels, const MappingOptions& op
   map.scale = r.mds.scale;
   map.sphere = std::move(*sphere);
   if (options.remove_folds) {
+    // Folds over a larger part are global (a mirrored side): no local repair undoes them, and
+    // foldFreeMap builds the map from scratch.
+    if (foldedFraction(surfels, *graph, map.sphere) > options.rebuild_folded) map.sphere.clear();
     Result<SpherePoints> repaired =
         foldFreeMap(surfels, *graph, *refs, map.scale, std::move(map.sphere), options.fold_free, &r.fold_free);
     if (!repaired.ok()) return repaired.status();
