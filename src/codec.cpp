@@ -49,6 +49,13 @@ class StageClock {
   std::chrono::steady_clock::time_point start_;
 };
 
+// Resampling: a node enters a grid vertex's value only when it lies within this many local
+// spacings of the vertex's nearest node in 3-D (ResampleOptions::geometry_gate).
+constexpr double kGeometryGate = 4.0;
+
+// A grid vertex this many times farther than "far" (below) from every surfel is grossly far.
+constexpr double kGrossFactor = 4.0;
+
 // A map folded on more surfels than this is refused (kNotGenusZero) unless allow_folds.
 constexpr double kMaxFoldedFraction = 0.01;
 
@@ -88,7 +95,7 @@ void butterflyRefine(const Icosphere& sphere, int from, Eigen::MatrixXd& signal)
 }
 
 // far[v]: grid vertex v (at its resampled position) lies farther than factor × the nearest
-// surfel's radius from every surfel.
+// surfel's radius from every surfel (1), or farther than kGrossFactor × that (2).
 std::vector<uint8_t> farFromSurfels(const SurfelSet& surfels, const PointKdTree& tree,
                                     const std::vector<Eigen::Vector3d>& grid_positions, double factor) {
   std::vector<uint8_t> far(grid_positions.size());
@@ -98,22 +105,26 @@ std::vector<uint8_t> farFromSurfels(const SurfelSet& surfels, const PointKdTree&
     double d2 = 0.0;
     tree.knn(grid_positions[v], 1, &nearest, &d2);
     const double reach = factor * double(surfels.radius[nearest]);
-    far[v] = d2 > reach * reach;
+    far[v] = d2 > kGrossFactor * kGrossFactor * reach * reach ? 2 : d2 > reach * reach ? 1 : 0;
   }
   return far;
 }
 
-// The trim flags of the mask-level vertices: a region is trimmed when most of its vertices are far.
+// The trim flags of the mask-level vertices: a region is trimmed when most of its vertices are
+// far, or when any is grossly far (one such vertex left in costs more than a region's coverage).
 std::vector<uint8_t> trimFlags(const std::vector<uint8_t>& far, const Icosphere& grid, int mask_level) {
   const std::vector<int32_t> owner = trimRegionOwners(grid, mask_level);
   const std::size_t regions = Icosphere::vertexCount(mask_level);
   std::vector<uint32_t> far_count(regions, 0), size(regions, 0);
+  std::vector<uint8_t> gross(regions, 0);
   for (std::size_t v = 0; v < far.size(); ++v) {
-    far_count[std::size_t(owner[v])] += far[v];
-    ++size[std::size_t(owner[v])];
+    const auto t = std::size_t(owner[v]);
+    far_count[t] += far[v] > 0;
+    gross[t] |= far[v] == 2;
+    ++size[t];
   }
   std::vector<uint8_t> trimmed(regions);
-  for (std::size_t t = 0; t < regions; ++t) trimmed[t] = 2 * far_count[t] > size[t];
+  for (std::size_t t = 0; t < regions; ++t) trimmed[t] = gross[t] || 2 * far_count[t] > size[t];
   return trimmed;
 }
 
@@ -152,6 +163,17 @@ std::vector<uint8_t> keptVertices(const Icosphere& grid, int mask_level, const s
   const std::vector<int32_t> owner = trimRegionOwners(grid, mask_level);
   for (std::size_t v = 0; v < n; ++v) kept[v] = !trimmed[std::size_t(owner[v])];
   return kept;
+}
+
+// Radii at most kRadiusCap × their median: a grid triangle stretched across a badly mapped part
+// would otherwise give splats the size of the model.
+constexpr double kRadiusCap = 4.0;
+void capRadii(std::vector<double>& radius) {
+  if (radius.empty()) return;
+  std::vector<double> sorted = radius;
+  std::nth_element(sorted.begin(), sorted.begin() + std::ptrdiff_t(sorted.size() / 2), sorted.end());
+  const double cap = kRadiusCap * sorted[sorted.size() / 2];
+  for (double& r : radius) r = std::min(r, cap);
 }
 
 // Drops the vertices with kept[v] = 0 from the surfels and the mesh (with the triangles that
@@ -288,7 +310,9 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
     if (with_color) values.block<1, 3>(row, 3) = (work.color[i].cast<double>() * double(header.color_weight)).transpose();
   }
   ResampleReport resample_report;
-  Result<Eigen::MatrixXd> signal = resampleOnSphere(map->sphere, values, grid->vertices(), {}, &resample_report);
+  ResampleOptions resample_options;
+  resample_options.geometry_gate = kGeometryGate;
+  Result<Eigen::MatrixXd> signal = resampleOnSphere(map->sphere, values, grid->vertices(), resample_options, &resample_report);
   if (!signal.ok()) return signal.status();
   r.resample_fallback = resample_report.fallback_targets;
   std::size_t limit = options.bytes;
@@ -520,6 +544,7 @@ Result<DecodedSurface> decompress(const uint8_t* data, std::size_t size, const D
   Result<SurfelSet> surfels = meshToSurfels(out.mesh);
   if (!surfels.ok()) return surfels.status();
   out.surfels = std::move(*surfels);
+  capRadii(out.surfels.radius);
   if (!trimmed.empty()) {
     // Normals and radii come from the whole grid mesh; then the trimmed vertices go.
     const std::vector<uint8_t> kept = keptVertices(*Icosphere::get(level), mask_level, trimmed);

@@ -28,6 +28,8 @@
 //   scans this threw grid vertices several bounding-box diagonals away. Each Q_k − f_k (a vector
 //   over the channels) is therefore scaled down to at most kOvershoot × the largest ‖f_i − f_k‖
 //   of its fit nodes. Smooth data stay well within that bound inside R_k, so exactness is kept.
+// - Geometry gate (optional, a departure): see ResampleOptions::geometry_gate. The anchor of a
+//   target is the node nearest to it on the sphere among the candidates.
 // - Coverage fallback. A target outside every ball (a hole of the map) takes the Shepard mean of
 //   the nodal values f_k alone: extrapolating the quadratics that far invents surface.
 // - Coincident nodes. A node within 1e-12 of a lower-indexed node is dropped (counted in the
@@ -404,6 +406,31 @@ Result<Eigen::MatrixXd> interpolate(const char* who, const std::vector<Eigen::Ve
     for (std::size_t c = 0; c < channels; ++c) fs[c] = values(row, static_cast<Eigen::Index>(c));
   }
 
+  // The geometry gate: per slot the squared 3-D reach within which other nodes count.
+  const bool gated = options.geometry_gate > 0.0 && channels >= 3;
+  std::vector<Eigen::Vector3d> position;
+  std::vector<double> reach2;
+  if (gated) {
+    position.resize(kept);
+    for (std::size_t k = 0; k < kept; ++k) position[k] = {f[k * channels], f[k * channels + 1], f[k * channels + 2]};
+    const PointKdTree space(position);
+    reach2.resize(kept);
+    constexpr std::size_t kSpacingNeighbour = 6;
+#pragma omp parallel
+    {
+      uint32_t idx[kSpacingNeighbour + 1];
+      double d2[kSpacingNeighbour + 1];
+#pragma omp for schedule(static)
+      for (std::size_t k = 0; k < kept; ++k) {
+        const std::size_t found = space.knn(position[k], std::min(kept, kSpacingNeighbour + 1), idx, d2);
+        reach2[k] = options.geometry_gate * options.geometry_gate * d2[found - 1];
+      }
+    }
+  }
+  auto consistent = [&](uint32_t anchor, uint32_t other) {
+    return !gated || (position[other] - position[anchor]).squaredNorm() <= reach2[anchor];
+  };
+
   // 2. Nodal fits, in slot order: per slot the chart, R_k, and a kTerms × C block of a1..a5 (in
   // the chart's units).
   std::vector<Chart> charts(kept, Chart(nodes[0]));
@@ -439,7 +466,7 @@ Result<Eigen::MatrixXd> interpolate(const char* who, const std::vector<Eigen::Ve
       std::size_t used = 0;
       for (std::size_t t = 0; t < nq; ++t) {
         const double d = std::sqrt(d2[t]);
-        ws[t] = d < rho ? rho / d - 1.0 : 0.0;  // ρ_k · ω_i
+        ws[t] = d < rho && consistent(uint32_t(s), idx[t]) ? rho / d - 1.0 : 0.0;  // ρ_k · ω_i
         charts[s].coords(nodes[idx[t]], us[t], vs[t]);
         if (ws[t] > 0.0) {
           sum_sq += us[t] * us[t] + vs[t] * vs[t];
@@ -518,7 +545,15 @@ Result<Eigen::MatrixXd> interpolate(const char* who, const std::vector<Eigen::Ve
       auto accumulate = [&](bool fallback_mode, double common) {
         double sum_w = 0.0;
         std::fill(acc.begin(), acc.end(), 0.0);
+        uint32_t anchor = 0;
+        double anchor_d2 = std::numeric_limits<double>::infinity();
+        for (const Candidate& cand : candidates)
+          if (cand.d2 < anchor_d2) {
+            anchor_d2 = cand.d2;
+            anchor = cand.slot;
+          }
         for (const Candidate& cand : candidates) {
+          if (!consistent(anchor, cand.slot)) continue;
           const double d = std::sqrt(cand.d2);
           const double r = fallback_mode ? common : radius[cand.slot];
           double w = (r - d) / (r * d);

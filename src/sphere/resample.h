@@ -14,6 +14,11 @@ namespace surfelwave {
 struct ResampleOptions {
   int nodal_neighbours = 13;   // NQ: nodes in each nodal quadratic's least-squares fit (≥ 5)
   int weight_neighbours = 19;  // NW: R_k is the distance to node k's NW-th nearest other node (Renka's local radius, ≥ 1)
+  // > 0: columns 0..2 of the values are 3-D positions, and a node only enters a fit or a sum when
+  // its position lies within geometry_gate × (the anchor's distance to its 6th nearest node in
+  // 3-D) of the anchor's (the fitted node; the target's nearest node). A map that crushes a
+  // thin part puts distant parts of the surface side by side on the sphere; this keeps them apart.
+  double geometry_gate = 0.0;
 };
 
 struct ResampleReport {

@@ -364,6 +364,30 @@ TEST(ResampleOnSphere, CoverageFallbackFillsAHoleWithFiniteValues) {
   EXPECT_EQ(full.fallback_targets, 0u);
 }
 
+TEST(ResampleOnSphere, TheGeometryGateKeepsSheetsThatTheMapInterleavesApart) {
+  // Longitude stripes alternate between two parallel sheets 10 apart: on the sphere they touch,
+  // in 3-D they do not. Each node's value is its 3-D position.
+  const std::vector<Eigen::Vector3d> nodes = randomSphere(6000, 21), targets = fibonacciSphere(3000);
+  Eigen::MatrixXd values(Eigen::Index(nodes.size()), 3);
+  for (std::size_t i = 0; i < nodes.size(); ++i) {
+    const double longitude = std::atan2(nodes[i].y(), nodes[i].x()) + M_PI;
+    const int sheet = int(std::floor(longitude / (2.0 * M_PI / 24.0))) % 2;
+    values.row(Eigen::Index(i)) << nodes[i].x(), nodes[i].y(), 10.0 * sheet;
+  }
+  ResampleOptions gated;
+  gated.geometry_gate = 4.0;
+  Result<Eigen::MatrixXd> mixed = resampleOnSphere(nodes, values, targets, {}, nullptr);
+  Result<Eigen::MatrixXd> apart = resampleOnSphere(nodes, values, targets, gated, nullptr);
+  ASSERT_TRUE(mixed.ok() && apart.ok());
+  std::size_t between_mixed = 0;
+  for (Eigen::Index t = 0; t < apart->rows(); ++t) {
+    const double z = (*apart)(t, 2);
+    EXPECT_TRUE(std::abs(z) < 1e-9 || std::abs(z - 10.0) < 1e-9) << t << ": " << z;
+    between_mixed += (*mixed)(t, 2) > 1.0 && (*mixed)(t, 2) < 9.0;
+  }
+  EXPECT_GT(between_mixed, 100u);  // without the gate the stripes' edges blend the sheets
+}
+
 TEST(ResampleOnSphere, StronglyNonUniformDensityNeedsNoFallback) {
   // 20,000 nodes in a 30° cap and 2,000 over the rest: densities 1 : 130.
   std::vector<Eigen::Vector3d> nodes;
