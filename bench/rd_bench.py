@@ -26,6 +26,7 @@ MODELS = {
 }
 RATES = [0.06, 0.1, 0.17, 0.25, 0.5, 1, 2, 4]
 DRACO_QP = range(4, 13)
+HEADER_BYTES = 78  # a geometry-only .sfw header (docs/FORMAT.md)
 
 
 def run(args, **kw):
@@ -103,7 +104,12 @@ def main():
         for rate in rates:
             sfw = os.path.join(out, f'{name}-{rate}.sfw')
             dec = os.path.join(out, f'{name}-{rate}-dec.ply')
-            c = json.loads(run([sw, 'compress', ref, sfw, '--bpp', str(rate), '--sphere', mapped, '--json']))
+            if rate * n / 8 < HEADER_BYTES + 8:
+                print(f'  surfelwave {rate:5} bpp: {rate * n / 8:.0f} bytes do not hold the header; skipped',
+                      file=sys.stderr)
+                continue
+            c = json.loads(run([sw, 'compress', ref, sfw, '--bpp', str(rate), '--sphere', mapped, '--no-color',
+                                '--json']))
             d = json.loads(run([sw, 'decompress', sfw, dec, '--json']))
             e = error(sw, ref, dec)
             rows.append(dict(model=name, codec='surfelwave', setting=rate, surfels=n, bytes=c['bytes'],
