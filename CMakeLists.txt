@@ -33,17 +33,65 @@ if(SURFELWAVE_FUZZ)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
+option(BUILD_SHARED_LIBS "Build libsurfelwave as a shared library" OFF)
+
 # The library: one file per stage, collected by folder.
 file(GLOB_RECURSE SURFELWAVE_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/src/*.cpp)
 add_library(surfelwave ${SURFELWAVE_SOURCES})
+add_library(surfelwave::surfelwave ALIAS surfelwave)
+set_target_properties(surfelwave PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR})
+target_compile_features(surfelwave PUBLIC cxx_std_20)
 target_include_directories(surfelwave
-  PUBLIC $<BUILD_INTERFACE:${CMAKE_SOURCE_DIR}/include>
+  PUBLIC $<BUILD_INTERFACE:${CMAKE_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
   PRIVATE ${CMAKE_SOURCE_DIR}/src)
-target_link_libraries(surfelwave PUBLIC Eigen3::Eigen PRIVATE nanoflann::nanoflann PNG::PNG OpenMP::OpenMP_CXX)
+# nanoflann is header-only and used only inside src/: an installed static library has nothing of it to link.
+target_link_libraries(surfelwave
+  PUBLIC Eigen3::Eigen
+  PRIVATE $<BUILD_INTERFACE:nanoflann::nanoflann> PNG::PNG OpenMP::OpenMP_CXX)
 
 add_executable(surfelwave-cli tools/surfelwave.cpp)
 set_target_properties(surfelwave-cli PROPERTIES OUTPUT_NAME surfelwave RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
+if(BUILD_SHARED_LIBS)
+  file(RELATIVE_PATH SURFELWAVE_BIN_TO_LIB /${CMAKE_INSTALL_BINDIR} /${CMAKE_INSTALL_LIBDIR})
+  set_target_properties(surfelwave-cli PROPERTIES INSTALL_RPATH "$ORIGIN/${SURFELWAVE_BIN_TO_LIB}")
+endif()
 target_link_libraries(surfelwave-cli PRIVATE surfelwave CLI11::CLI11 OpenMP::OpenMP_CXX)
+
+# Installed: the library, its headers, the CLI, a CMake package (find_package(surfelwave) gives
+# surfelwave::surfelwave) and a pkg-config file. Both package files are relocatable.
+set(SURFELWAVE_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/surfelwave)
+install(TARGETS surfelwave EXPORT surfelwaveTargets
+  ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(DIRECTORY ${CMAKE_SOURCE_DIR}/include/surfelwave DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} FILES_MATCHING PATTERN "*.h")
+install(TARGETS surfelwave-cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(EXPORT surfelwaveTargets NAMESPACE surfelwave:: DESTINATION ${SURFELWAVE_CMAKE_DIR})
+configure_package_config_file(cmake/surfelwaveConfig.cmake.in ${CMAKE_BINARY_DIR}/surfelwaveConfig.cmake
+  INSTALL_DESTINATION ${SURFELWAVE_CMAKE_DIR})
+write_basic_package_version_file(${CMAKE_BINARY_DIR}/surfelwaveConfigVersion.cmake COMPATIBILITY SameMinorVersion)
+install(FILES ${CMAKE_BINARY_DIR}/surfelwaveConfig.cmake ${CMAKE_BINARY_DIR}/surfelwaveConfigVersion.cmake
+  DESTINATION ${SURFELWAVE_CMAKE_DIR})
+
+# A static libsurfelwave needs its private libraries on the consumer's plain `--libs` link line;
+# a shared one carries them itself.
+file(RELATIVE_PATH SURFELWAVE_PC_TO_PREFIX /${CMAKE_INSTALL_LIBDIR}/pkgconfig /)
+string(REGEX REPLACE "/$" "" SURFELWAVE_PC_TO_PREFIX "${SURFELWAVE_PC_TO_PREFIX}")
+if(BUILD_SHARED_LIBS)
+  set(SURFELWAVE_PC_REQUIRES "eigen3")
+  set(SURFELWAVE_PC_REQUIRES_PRIVATE "libpng")
+  set(SURFELWAVE_PC_LIBS "-L\${libdir} -lsurfelwave")
+  set(SURFELWAVE_PC_LIBS_PRIVATE "${OpenMP_CXX_FLAGS}")
+else()
+  set(SURFELWAVE_PC_REQUIRES "eigen3 libpng")
+  set(SURFELWAVE_PC_REQUIRES_PRIVATE "")
+  set(SURFELWAVE_PC_LIBS "-L\${libdir} -lsurfelwave ${OpenMP_CXX_FLAGS}")
+  set(SURFELWAVE_PC_LIBS_PRIVATE "")
+endif()
+configure_file(cmake/surfelwave.pc.in ${CMAKE_BINARY_DIR}/surfelwave.pc @ONLY)
+install(FILES ${CMAKE_BINARY_DIR}/surfelwave.pc DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig)
 
 set(SURFELWAVE_SHARED_DATA "${CMAKE_SOURCE_DIR}/../shared/data" CACHE PATH "Real test models (read, never copied)")
 

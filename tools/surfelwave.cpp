@@ -1,14 +1,22 @@
 // The surfelwave command line: the only code that parses argv, prints, or exits.
 // Exit codes: 0 success, 1 the work failed (the message names the cause), 2 bad usage.
 #include <CLI/CLI.hpp>
+#include <omp.h>
+
 #include <algorithm>
+#include <atomic>
+#include <cctype>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <map>
+#include <mutex>
+#include <optional>
 #include <string>
+#include <thread>
 
 #include "json.h"
 #include "surfelwave/codec.h"
@@ -31,6 +39,11 @@ constexpr int kExitUsage = 2;
 int fail(const sw::Status& status) {
   std::fprintf(stderr, "surfelwave: %s\n", status.toString().c_str());
   return kExitFailure;
+}
+
+int usage(const std::string& message) {
+  std::fprintf(stderr, "surfelwave: %s\n", message.c_str());
+  return kExitUsage;
 }
 
 double millisecondsSince(std::chrono::steady_clock::time_point start) {
@@ -417,15 +430,21 @@ sw::Result<sw::SpherePoints> readSphere(const std::string& path, std::size_t exp
   return sphere;
 }
 
-int runCompress(const CompressArgs& a) {
-  const auto start = std::chrono::steady_clock::now();
-  sw::ReadReport read;
+// The input of `compress` and `compress-dir`: a.in as surfels (the reader's findings in *read); a
+// mesh that is not genus 0 is refused unless a.allow_folds.
+sw::Result<sw::SurfelSet> loadCompressInput(const CompressArgs& a, sw::ReadReport* read) {
   sw::MeshTopology topology;
-  sw::Result<sw::SurfelSet> surfels = sw::loadSurfels(a.in, &read, &topology);
-  if (!surfels.ok()) return fail(surfels.status());
-  printWarnings(read);
+  sw::Result<sw::SurfelSet> surfels = sw::loadSurfels(a.in, read, &topology);
+  if (!surfels.ok()) return surfels.status();
   if (!a.allow_folds)
-    if (sw::Status s = checkGenusZero(a.in, topology); !s.ok()) return fail(s);
+    if (sw::Status s = checkGenusZero(a.in, topology); !s.ok()) return s;
+  return surfels;
+}
+
+// Compresses the surfels read from a.in with the options of `a` and writes a.out atomically;
+// returns the file's bytes.
+sw::Result<std::vector<uint8_t>> compressToFile(const CompressArgs& a, const sw::SurfelSet& surfels,
+                                                const sw::ProgressCallback& progress, sw::CompressReport* report) {
   sw::CompressOptions options;
   options.bits_per_surfel = a.bpp;
   options.bytes = a.bytes;
@@ -438,17 +457,29 @@ int runCompress(const CompressArgs& a) {
   options.allow_folds = a.allow_folds;
   options.local_frames = !a.xyz_details;
   if (!a.sphere.empty()) {
-    sw::Result<sw::SpherePoints> sphere = readSphere(a.sphere, surfels->size());
-    if (!sphere.ok()) return fail(sphere.status());
+    sw::Result<sw::SpherePoints> sphere = readSphere(a.sphere, surfels.size());
+    if (!sphere.ok()) return sphere.status();
     options.sphere = std::move(*sphere);
   }
-  options.progress = [](const std::string& stage, double fraction) {
+  options.progress = progress;
+  sw::Result<std::vector<uint8_t>> file = sw::compress(surfels, options, report);
+  if (!file.ok()) return file.status();
+  if (sw::Status s = sw::writeFileAtomic(a.out, std::string(file->begin(), file->end())); !s.ok()) return s;
+  return file;
+}
+
+int runCompress(const CompressArgs& a) {
+  const auto start = std::chrono::steady_clock::now();
+  sw::ReadReport read;
+  sw::Result<sw::SurfelSet> surfels = loadCompressInput(a, &read);
+  printWarnings(read);
+  if (!surfels.ok()) return fail(surfels.status());
+  auto progress = [](const std::string& stage, double fraction) {
     std::fprintf(stderr, "surfelwave: [%3.0f%%] %s\n", 100.0 * fraction, stage.c_str());
   };
   sw::CompressReport report;
-  sw::Result<std::vector<uint8_t>> file = sw::compress(*surfels, options, &report);
+  sw::Result<std::vector<uint8_t>> file = compressToFile(a, *surfels, progress, &report);
   if (!file.ok()) return fail(file.status());
-  if (sw::Status s = sw::writeFileAtomic(a.out, std::string(file->begin(), file->end())); !s.ok()) return fail(s);
   const double ms = millisecondsSince(start);
   if (a.max_error > 0.0 && !report.max_error_met)
     std::fprintf(stderr, "surfelwave: warning: E_RMS %.3g at full precision misses --max-error %.3g; wrote that file\n",
@@ -534,6 +565,21 @@ struct ErrorArgs {
   bool json = false;
 };
 
+struct ErrorMeasures {
+  sw::PointMetrics points;
+  sw::MlsError mls;
+};
+
+// The measures of `error` (and of `compress-dir`): pc_error metrics with peak `peak` (0: the
+// reference's box diagonal) and the paper's MLS error of `test` against `reference`.
+sw::Result<ErrorMeasures> measureError(const sw::SurfelSet& reference, const sw::SurfelSet& test, double peak) {
+  sw::Result<sw::PointMetrics> points = sw::pointMetrics(reference, test, {.peak = peak});
+  if (!points.ok()) return points.status();
+  sw::Result<sw::MlsError> mls = sw::mlsError(reference, test);
+  if (!mls.ok()) return mls.status();
+  return ErrorMeasures{std::move(*points), std::move(*mls)};
+}
+
 // `error REF TEST`: the paper's MLS E_RMS plus the pc_error metrics of TEST against REF.
 int runError(const ErrorArgs& a) {
   const auto start = std::chrono::steady_clock::now();
@@ -546,13 +592,13 @@ int runError(const ErrorArgs& a) {
   if (!test.ok()) return fail(test.status());
   printWarnings(ref_read);
   printWarnings(test_read);
-  sw::Result<sw::PointMetrics> points = sw::pointMetrics(*ref, *test, {.peak = a.peak});
-  if (!points.ok()) return fail(points.status());
-  sw::Result<sw::MlsError> mls = sw::mlsError(*ref, *test);
-  if (!mls.ok()) return fail(mls.status());
-  const double d_bb = mls->d_bb;
+  sw::Result<ErrorMeasures> measures = measureError(*ref, *test, a.peak);
+  if (!measures.ok()) return fail(measures.status());
+  const sw::PointMetrics& points = measures->points;
+  const sw::MlsError& mls = measures->mls;
+  const double d_bb = mls.d_bb;
   if (!a.per_point.empty()) {
-    std::vector<double> error(mls->per_point_test);
+    std::vector<double> error(mls.per_point_test);
     for (double& e : error) e /= d_bb;
     test->setExtra({"error", sw::ScalarType::kFloat32, std::move(error)});
     if (sw::Status s = sw::writePly(a.per_point, *test); !s.ok()) return fail(s);
@@ -560,50 +606,275 @@ int runError(const ErrorArgs& a) {
   const double ms = millisecondsSince(start);
   if (a.json) {
     JsonObject j;
-    j.add("e_rms_dbb", mls->e_rms)
-        .add("d1_psnr", points->d1_psnr)
-        .add("d2_psnr", points->d2_psnr)
-        .add("hausdorff_dbb", points->hausdorff / d_bb)
-        .add("y_psnr", points->y_psnr)
-        .add("yuv_psnr", points->yuv_psnr)
-        .add("peak", points->peak)
+    j.add("e_rms_dbb", mls.e_rms)
+        .add("d1_psnr", points.d1_psnr)
+        .add("d2_psnr", points.d2_psnr)
+        .add("hausdorff_dbb", points.hausdorff / d_bb)
+        .add("y_psnr", points.y_psnr)
+        .add("yuv_psnr", points.yuv_psnr)
+        .add("peak", points.peak)
         .add("d_bb", d_bb)
-        .add("mls_ref_to_test", mls->ref_to_test)
-        .add("mls_test_to_ref", mls->test_to_ref)
+        .add("mls_ref_to_test", mls.ref_to_test)
+        .add("mls_test_to_ref", mls.test_to_ref)
         .add("ms", ms);
     std::printf("%s\n", j.str().c_str());
     return 0;
   }
   std::fprintf(stderr, "surfelwave: %s (%zu surfels) against reference %s (%zu surfels)\n", a.test.c_str(), test->size(),
                a.ref.c_str(), ref->size());
-  std::fprintf(stderr, "  E_RMS (MLS)   %.6g d_bb  (%.2f dB; ref->test %.6g, test->ref %.6g; d_bb %.6g%s)\n", mls->e_rms,
-               mls->psnr, mls->ref_to_test, mls->test_to_ref, d_bb,
-               mls->d_bb_from_reference ? ", boxes disjoint: reference's diagonal" : ", boxes' intersection");
-  std::fprintf(stderr, "  D1 PSNR       %.2f dB  (peak %.6g, 10 log10(3 p^2 / MSE), MSE %.6g)\n", points->d1_psnr,
-               points->peak, std::max(points->ref_to_test.d1_mse, points->test_to_ref.d1_mse));
-  std::fprintf(stderr, "  D2 PSNR       %.2f dB  (peak %.6g, MSE %.6g)\n", points->d2_psnr, points->peak,
-               std::max(points->ref_to_test.d2_mse, points->test_to_ref.d2_mse));
-  std::fprintf(stderr, "  Hausdorff     %.6g  (%.6g d_bb)\n", points->hausdorff, points->hausdorff / d_bb);
-  if (points->has_color)
-    std::fprintf(stderr, "  Y-PSNR        %.2f dB  (YUV %.2f dB)\n", points->y_psnr, points->yuv_psnr);
+  std::fprintf(stderr, "  E_RMS (MLS)   %.6g d_bb  (%.2f dB; ref->test %.6g, test->ref %.6g; d_bb %.6g%s)\n", mls.e_rms,
+               mls.psnr, mls.ref_to_test, mls.test_to_ref, d_bb,
+               mls.d_bb_from_reference ? ", boxes disjoint: reference's diagonal" : ", boxes' intersection");
+  std::fprintf(stderr, "  D1 PSNR       %.2f dB  (peak %.6g, 10 log10(3 p^2 / MSE), MSE %.6g)\n", points.d1_psnr,
+               points.peak, std::max(points.ref_to_test.d1_mse, points.test_to_ref.d1_mse));
+  std::fprintf(stderr, "  D2 PSNR       %.2f dB  (peak %.6g, MSE %.6g)\n", points.d2_psnr, points.peak,
+               std::max(points.ref_to_test.d2_mse, points.test_to_ref.d2_mse));
+  std::fprintf(stderr, "  Hausdorff     %.6g  (%.6g d_bb)\n", points.hausdorff, points.hausdorff / d_bb);
+  if (points.has_color)
+    std::fprintf(stderr, "  Y-PSNR        %.2f dB  (YUV %.2f dB)\n", points.y_psnr, points.yuv_psnr);
   else
     std::fprintf(stderr, "  Y-PSNR        -  (%s has no colour)\n", ref->hasColors() ? "the test" : "the reference");
-  if (mls->not_converged || mls->isolated)
+  if (mls.not_converged || mls.isolated)
     std::fprintf(stderr, "  MLS           %zu projections not converged, %zu with no sample within 3h\n",
-                 mls->not_converged, mls->isolated);
+                 mls.not_converged, mls.isolated);
   std::fprintf(stderr, "  time          %.0f ms\n", ms);
   return 0;
+}
+
+// ---- compress-dir: every input of a folder, resumable, J files at a time ----
+
+struct CompressDirArgs {
+  std::string in_dir, out_dir;
+  CompressArgs codec;  // the rate and codec flags of `compress`; in and out are set per file
+  int jobs = 1;
+  bool json = false;
+};
+
+// One line of the manifest. "skipped": done by an earlier run with the same options, whose
+// values it keeps; "failed" has only name, status, ms and error.
+struct BatchEntry {
+  std::string name;  // the input's file name in IN_DIR
+  std::string status;
+  std::size_t bytes = 0;
+  double bpp = 0.0, e_rms_dbb = 0.0, d2_psnr = 0.0, ms = 0.0;
+  std::string error;
+};
+
+constexpr const char* kManifestName = "manifest.json";
+
+bool isBatchInput(const std::filesystem::path& path) {
+  std::string ext = path.extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
+  return ext == ".ply" || ext == ".obj" || ext == ".off" || ext == ".pts";
+}
+
+// The supported inputs directly in `dir` (not its subfolders), sorted by file name.
+sw::Result<std::vector<std::filesystem::path>> listBatchInputs(const std::string& dir) {
+  std::error_code error;
+  if (!std::filesystem::is_directory(dir, error))
+    return sw::Status(sw::ErrorCode::kFileNotFound, dir + ": not a directory");
+  std::vector<std::filesystem::path> inputs;
+  for (auto it = std::filesystem::directory_iterator(dir, error); !error && it != std::filesystem::directory_iterator();
+       it.increment(error))
+    if (it->is_regular_file(error) && isBatchInput(it->path())) inputs.push_back(it->path());
+  if (error) return sw::Status(sw::ErrorCode::kFileRead, dir + ": " + error.message());
+  std::sort(inputs.begin(), inputs.end(),
+            [](const auto& a, const auto& b) { return a.filename().string() < b.filename().string(); });
+  return inputs;
+}
+
+// The codec flags a manifest's results depend on: a later run resumes only with the same ones.
+std::string batchOptionsKey(const CompressArgs& a) {
+  char key[256];
+  std::snprintf(key, sizeof key, "bpp=%.15g bytes=%zu refs=%zu color_weight=%.15g color=%d level_offset=%d trim=%d allow_folds=%d",
+                a.bpp, a.bytes, a.refs, a.color_weight, !a.no_color, a.level_offset, !a.no_trim, a.allow_folds);
+  return key;
+}
+
+JsonObject entryJson(const BatchEntry& e) {
+  JsonObject j;
+  j.add("name", e.name).add("status", e.status);
+  if (e.status == "failed") return j.add("ms", e.ms).add("error", e.error);
+  return j.add("bytes", e.bytes).add("bpp", e.bpp).add("e_rms_dbb", e.e_rms_dbb).add("d2_psnr", e.d2_psnr).add("ms", e.ms);
+}
+
+// The manifest of the files finished so far, in name order.
+std::string manifestText(const std::vector<std::optional<BatchEntry>>& entries, const std::string& options_key) {
+  std::vector<JsonObject> files;
+  std::size_t counts[3] = {0, 0, 0};
+  for (const std::optional<BatchEntry>& e : entries) {
+    if (!e) continue;
+    files.push_back(entryJson(*e));
+    ++counts[e->status == "ok" ? 0 : e->status == "failed" ? 1 : 2];
+  }
+  JsonObject j;
+  j.add("files", files).add("ok", counts[0]).add("failed", counts[1]).add("skipped", counts[2]).add("options", options_key);
+  return j.str() + "\n";
+}
+
+// The entries of an earlier run's manifest that a run with `options_key` may keep: those with
+// status ok or skipped, by name. A missing, unreadable or foreign manifest keeps nothing.
+std::vector<BatchEntry> reusableEntries(const std::filesystem::path& manifest, const std::string& options_key) {
+  std::error_code error;
+  if (!std::filesystem::exists(manifest, error)) return {};
+  sw::Result<std::string> text = sw::readFile(manifest.string());
+  std::optional<surfelwave::cli::JsonValue> json;
+  if (text.ok()) json = surfelwave::cli::JsonReader::parse(*text);
+  const surfelwave::cli::JsonValue* files = json ? json->find("files") : nullptr;
+  if (!files || files->type != surfelwave::cli::JsonValue::Type::kArray) {
+    std::fprintf(stderr, "surfelwave: warning: %s is not a manifest this program wrote; every file is compressed again\n",
+                 manifest.string().c_str());
+    return {};
+  }
+  if (json->stringOr("options", "") != options_key) {
+    std::fprintf(stderr, "surfelwave: %s was written with other options (%s); every file is compressed again\n",
+                 manifest.string().c_str(), json->stringOr("options", "none").c_str());
+    return {};
+  }
+  std::vector<BatchEntry> kept;
+  for (const surfelwave::cli::JsonValue& file : files->items) {
+    BatchEntry e;
+    e.name = file.stringOr("name", "");
+    e.status = file.stringOr("status", "");
+    if (e.name.empty() || (e.status != "ok" && e.status != "skipped")) continue;
+    e.bytes = static_cast<std::size_t>(std::max(0.0, file.numberOr("bytes", 0.0)));
+    e.bpp = file.numberOr("bpp", 0.0);
+    e.e_rms_dbb = file.numberOr("e_rms_dbb", 0.0);
+    e.d2_psnr = file.numberOr("d2_psnr", 0.0);
+    e.ms = file.numberOr("ms", 0.0);
+    kept.push_back(e);
+  }
+  return kept;
+}
+
+// Compresses one input to `out`, decodes the file and measures it against the input. Never fails:
+// a failure is an entry with status "failed", and its stale output, if any, is removed.
+BatchEntry compressAndMeasure(const std::filesystem::path& in, const std::filesystem::path& out, const CompressArgs& codec) {
+  const auto start = std::chrono::steady_clock::now();
+  BatchEntry entry;
+  entry.name = in.filename().string();
+  auto failed = [&](const sw::Status& status) {
+    std::error_code ignored;
+    std::filesystem::remove(out, ignored);
+    entry.status = "failed";
+    entry.error = status.toString();
+    entry.ms = millisecondsSince(start);
+    return entry;
+  };
+  CompressArgs a = codec;
+  a.in = in.string();
+  a.out = out.string();
+  sw::ReadReport read;
+  sw::Result<sw::SurfelSet> surfels = loadCompressInput(a, &read);
+  if (!surfels.ok()) return failed(surfels.status());
+  sw::CompressReport report;
+  sw::Result<std::vector<uint8_t>> file = compressToFile(a, *surfels, {}, &report);
+  if (!file.ok()) return failed(file.status());
+  sw::Result<sw::DecodedSurface> decoded = sw::decompress(file->data(), file->size());
+  if (!decoded.ok()) return failed(sw::Status(decoded.status().code(), a.out + ": " + decoded.status().message()));
+  sw::Result<ErrorMeasures> measures = measureError(*surfels, decoded->surfels, 0.0);
+  if (!measures.ok()) return failed(measures.status());
+  entry.status = "ok";
+  entry.bytes = report.bytes;
+  entry.bpp = report.bits_per_surfel;
+  entry.e_rms_dbb = measures->mls.e_rms;
+  entry.d2_psnr = measures->points.d2_psnr;
+  entry.ms = millisecondsSince(start);
+  return entry;
+}
+
+std::string progressLine(std::size_t finished, std::size_t total, const BatchEntry& e) {
+  char line[512];
+  const std::string where = "[" + std::to_string(finished) + "/" + std::to_string(total) + "] " + e.name;
+  if (e.status == "failed")
+    return "surfelwave: " + where + ": failed in " + std::to_string(static_cast<long>(e.ms)) + " ms: " + e.error;
+  std::snprintf(line, sizeof line, "surfelwave: %s: %s, %zu bytes (%.4f bpp), E_RMS %.4g d_bb, D2 %.2f dB, %.0f ms%s",
+                where.c_str(), e.status.c_str(), e.bytes, e.bpp, e.e_rms_dbb, e.d2_psnr, e.ms,
+                e.status == "skipped" ? " (an earlier run's result)" : "");
+  return line;
+}
+
+// `compress-dir IN OUT`: each input to OUT/<stem>.sfw, decoded and measured, into OUT/manifest.json
+// (rewritten after every file). A file whose .sfw exists and that an earlier manifest with the
+// same options lists as ok (or skipped) is not compressed again. Exit code 1 when any file failed.
+int runCompressDir(const CompressDirArgs& a) {
+  if (a.codec.bpp <= 0.0 && a.codec.bytes == 0) return usage("compress-dir needs --bpp or --bytes");
+  sw::Result<std::vector<std::filesystem::path>> inputs = listBatchInputs(a.in_dir);
+  if (!inputs.ok()) return fail(inputs.status());
+  std::error_code error;
+  std::filesystem::create_directories(a.out_dir, error);
+  if (error) return fail(sw::Status(sw::ErrorCode::kFileWrite, a.out_dir + ": " + error.message()));
+  const std::filesystem::path out_dir(a.out_dir), manifest = out_dir / kManifestName;
+  const std::string options_key = batchOptionsKey(a.codec);
+  const std::vector<BatchEntry> earlier = reusableEntries(manifest, options_key);
+
+  const std::size_t total = inputs->size();
+  std::vector<std::optional<BatchEntry>> entries(total);
+  std::vector<std::size_t> pending;
+  std::size_t finished = 0;
+  std::map<std::string, std::string> stem_owner;
+  for (std::size_t i = 0; i < total; ++i) {
+    const std::filesystem::path& in = (*inputs)[i];
+    const std::string name = in.filename().string(), stem = in.stem().string();
+    if (auto [owner, fresh] = stem_owner.emplace(stem, name); !fresh) {
+      entries[i] = BatchEntry{.name = name, .status = "failed",
+                              .error = sw::Status(sw::ErrorCode::kInvalidArgument,
+                                                  in.string() + ": " + owner->second + " is already written to " + stem + ".sfw")
+                                           .toString()};
+      std::fprintf(stderr, "%s\n", progressLine(++finished, total, *entries[i]).c_str());
+      continue;
+    }
+    auto previous = std::find_if(earlier.begin(), earlier.end(), [&](const BatchEntry& e) { return e.name == name; });
+    const std::filesystem::path out = out_dir / (stem + ".sfw");
+    if (previous != earlier.end() && std::filesystem::is_regular_file(out, error) &&
+        std::filesystem::file_size(out, error) == previous->bytes) {
+      entries[i] = *previous;
+      entries[i]->status = "skipped";
+      std::fprintf(stderr, "%s\n", progressLine(++finished, total, *entries[i]).c_str());
+      continue;
+    }
+    pending.push_back(i);
+  }
+
+  // Files run `jobs` at a time; each splits the cores left to it among its OpenMP threads. The
+  // results do not depend on the thread counts, and the manifest is in name order.
+  const std::size_t jobs =
+      std::clamp<std::size_t>(static_cast<std::size_t>(std::max(1, a.jobs)), 1, std::max<std::size_t>(1, pending.size()));
+  const int threads_per_job = std::max(1, omp_get_num_procs() / static_cast<int>(jobs));
+  std::mutex mutex;
+  std::atomic<std::size_t> next{0};
+  sw::Status manifest_status;
+  auto worker = [&] {
+    omp_set_num_threads(threads_per_job);
+    for (std::size_t k = next++; k < pending.size(); k = next++) {
+      const std::size_t i = pending[k];
+      const std::filesystem::path& in = (*inputs)[i];
+      BatchEntry entry = compressAndMeasure(in, out_dir / (in.stem().string() + ".sfw"), a.codec);
+      std::lock_guard<std::mutex> lock(mutex);
+      entries[i] = std::move(entry);
+      std::fprintf(stderr, "%s\n", progressLine(++finished, total, *entries[i]).c_str());
+      if (sw::Status s = sw::writeFileAtomic(manifest.string(), manifestText(entries, options_key)); !s.ok())
+        manifest_status = s;
+    }
+  };
+  std::vector<std::thread> pool;
+  for (std::size_t t = 0; t < jobs; ++t) pool.emplace_back(worker);
+  for (std::thread& thread : pool) thread.join();
+
+  const std::string text = manifestText(entries, options_key);
+  if (sw::Status s = sw::writeFileAtomic(manifest.string(), text); !s.ok()) return fail(s);
+  if (!manifest_status.ok()) return fail(manifest_status);
+  if (a.json) std::printf("%s", text.c_str());
+  const auto failures = std::count_if(entries.begin(), entries.end(), [](const auto& e) { return e->status == "failed"; });
+  std::fprintf(stderr, "surfelwave: %zu files, %zu failed; manifest %s\n", total, static_cast<std::size_t>(failures),
+               manifest.string().c_str());
+  return failures == 0 ? 0 : kExitFailure;
 }
 
 struct RenderArgs {
   std::string in, out, color = "auto", attribute, ref, view, size, range;
   bool no_legend = false, json = false;
 };
-
-int usage(const std::string& message) {
-  std::fprintf(stderr, "surfelwave: %s\n", message.c_str());
-  return kExitUsage;
-}
 
 // "A<sep>B" as two numbers; false when the text is anything else.
 bool parsePair(const std::string& text, char separator, double& a, double& b) {
@@ -688,6 +959,29 @@ int runRender(const RenderArgs& a) {
   return 0;
 }
 
+// The rate and codec flags of `compress` and `compress-dir`; returns the --bpp and --bytes options.
+std::pair<CLI::Option*, CLI::Option*> addCodecFlags(CLI::App* command, CompressArgs& args) {
+  CLI::Option* bpp = command->add_option("--bpp", args.bpp, "Bits per input surfel (file size, header included)")
+                         ->check(CLI::PositiveNumber);
+  CLI::Option* bytes = command->add_option("--bytes", args.bytes, "File size in bytes, header included")
+                           ->check(CLI::PositiveNumber)
+                           ->excludes(bpp);
+  command->add_option("--refs", args.refs, "Reference surfels of the spherical map")->default_val(100)->check(CLI::Range(3, 100000));
+  command->add_option("--color-weight", args.color_weight, "Weight of colour (0..1) against geometry (/ d_bb)")
+      ->default_val(0.1)
+      ->check(CLI::PositiveNumber);
+  command->add_flag("--no-color", args.no_color, "Code the geometry only");
+  command->add_option("--level-offset", args.level_offset, "Grid level relative to the first with more vertices than surfels")
+      ->default_val(0)
+      ->check(CLI::Range(-3, 3));
+  command->add_flag("--allow-folds", args.allow_folds,
+                    "Code a surface that is not genus 0 (or whose map stays folded) anyway");
+  command->add_flag("--no-trim", args.no_trim, "Keep the grid over the input's holes (no hole mask)");
+  command->add_flag("--xyz-details", args.xyz_details,
+                    "Code geometry details in x, y, z (the paper) instead of local frames");
+  return {bpp, bytes};
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -762,31 +1056,28 @@ int main(int argc, char** argv) {
   CLI::App* compress = app.add_subcommand("compress", "Compress a genus-0 surfel set or mesh to a .sfw stream");
   compress->add_option("in", comp.in, "Input surfels or mesh")->required();
   compress->add_option("out", comp.out, "Output .sfw")->required();
-  CLI::Option* bpp_option = compress->add_option("--bpp", comp.bpp, "Bits per input surfel (file size, header included)")
-                                ->check(CLI::PositiveNumber);
-  CLI::Option* bytes_option = compress->add_option("--bytes", comp.bytes, "File size in bytes, header included")
-      ->check(CLI::PositiveNumber)
-      ->excludes(bpp_option);
+  auto [bpp_option, bytes_option] = addCodecFlags(compress, comp);
   compress->add_option("--max-error", comp.max_error,
                        "Smallest file whose decoded E_RMS (MLS error, d_bb units) is at most this")
       ->check(CLI::PositiveNumber)
       ->excludes(bpp_option)
       ->excludes(bytes_option);
-  compress->add_option("--refs", comp.refs, "Reference surfels of the spherical map")->default_val(100)->check(CLI::Range(3, 100000));
-  compress->add_option("--color-weight", comp.color_weight, "Weight of colour (0..1) against geometry (/ d_bb)")
-      ->default_val(0.1)
-      ->check(CLI::PositiveNumber);
-  compress->add_flag("--no-color", comp.no_color, "Code the geometry only");
-  compress->add_option("--level-offset", comp.level_offset, "Grid level relative to the first with more vertices than surfels")
-      ->default_val(0)
-      ->check(CLI::Range(-3, 3));
-  compress->add_flag("--allow-folds", comp.allow_folds,
-                     "Code a surface that is not genus 0 (or whose map stays folded) anyway");
-  compress->add_flag("--xyz-details", comp.xyz_details,
-                     "Code geometry details in x, y, z (the paper) instead of local frames");
-  compress->add_flag("--no-trim", comp.no_trim, "Keep the grid over the input's holes (no hole mask)");
   compress->add_option("--sphere", comp.sphere, "Reuse a map: the u_x u_y u_z of a `surfelwave map` output of the same input");
   compress->add_flag("--json", comp.json, "Print a JSON report on stdout");
+
+  CompressDirArgs batch;
+  CLI::App* compress_dir = app.add_subcommand(
+      "compress-dir",
+      "Compress every .ply .obj .off .pts in IN_DIR to OUT_DIR/<stem>.sfw, decode and measure each, and write "
+      "OUT_DIR/manifest.json. A rerun with the same options skips the files listed ok (status \"skipped\", the "
+      "earlier values kept) and retries the failed ones. Exit code 1 when any file failed");
+  compress_dir->add_option("in_dir", batch.in_dir, "Folder of inputs (not searched recursively)")->required();
+  compress_dir->add_option("out_dir", batch.out_dir, "Folder for the .sfw files and manifest.json (created if missing)")->required();
+  addCodecFlags(compress_dir, batch.codec);
+  compress_dir->add_option("--jobs", batch.jobs, "Files compressed at once (each with cores / jobs OpenMP threads)")
+      ->default_val(1)
+      ->check(CLI::Range(1, 256));
+  compress_dir->add_flag("--json", batch.json, "Print the manifest on stdout");
 
   DecompressArgs decomp;
   CLI::App* decompress = app.add_subcommand("decompress", "Decode a .sfw stream (or any prefix of one) to surfels");
@@ -836,6 +1127,7 @@ int main(int argc, char** argv) {
   if (geodesic->parsed()) return runGeodesic(geo, output);
   if (map->parsed()) return runMap(map_args, output);
   if (compress->parsed()) return runCompress(comp);
+  if (compress_dir->parsed()) return runCompressDir(batch);
   if (decompress->parsed()) return runDecompress(decomp, output);
   if (error->parsed()) return runError(error_args);
   if (render->parsed()) return runRender(render_args);
