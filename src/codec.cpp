@@ -216,6 +216,27 @@ Klt kltWithGeometryInPlace(const Eigen::MatrixXd& signal, const std::vector<doub
   return klt;
 }
 
+// The symmetric RMS point-to-plane distance between the input and the surface a file decodes to
+// (the D2 measure, without its PSNR): what the frames choice compares.
+Result<double> surfaceError(const SurfelSet& input, const std::vector<uint8_t>& file) {
+  Result<DecodedSurface> decoded = decompress(file.data(), file.size());
+  if (!decoded.ok()) return decoded.status();
+  auto directed = [](const SurfelSet& from, const SurfelSet& to) {
+    const PointKdTree tree(to.position);
+    double sum = 0.0;
+#pragma omp parallel for schedule(static) reduction(+ : sum)
+    for (std::size_t i = 0; i < from.size(); ++i) {
+      uint32_t nearest = 0;
+      double d2 = 0.0;
+      tree.knn(from.position[i], 1, &nearest, &d2);
+      const double h = (from.position[i] - to.position[nearest]).dot(to.normal[nearest]);
+      sum += h * h;
+    }
+    return sum / double(std::max<std::size_t>(from.size(), 1));
+  };
+  return std::max(directed(input, decoded->surfels), directed(decoded->surfels, input));
+}
+
 // Row weights of the coded coefficients: the basis norms (§2.6), and in local-frame mode the
 // tangential weights on columns 1 and 2 of the wavelet bands.
 void weightCoefficients(const SphericalWavelet& wavelet, bool local_frames, bool forward, Eigen::MatrixXd& c) {
@@ -358,15 +379,19 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
 
   clock.begin("transform", 0.85);
   const std::shared_ptr<const SphericalWavelet> wavelet = SphericalWavelet::get(level);
-  const bool local_frames = options.local_frames;
-  if (local_frames) header.flags |= kFlagLocalFrames;
-  quantiseKlt(local_frames ? kltWithGeometryInPlace(*signal, wavelet->integrals(level))
-                           : fitKlt(*signal, wavelet->integrals(level)),
-              header);
-  Eigen::MatrixXd coefficients = (signal->rowwise() - headerMean(header)) * header.kltBasis();
-  wavelet->forward(coefficients);
-  if (local_frames) geometryToLocalFrames(*wavelet, coefficients);
-  weightCoefficients(*wavelet, local_frames, true, coefficients);
+  Eigen::MatrixXd coefficients;
+  // The KLT and the weighted coefficients with or without local frames.
+  auto transform = [&](bool local_frames) {
+    header.flags = uint8_t(local_frames ? header.flags | kFlagLocalFrames : header.flags & ~kFlagLocalFrames);
+    quantiseKlt(local_frames ? kltWithGeometryInPlace(*signal, wavelet->integrals(level))
+                             : fitKlt(*signal, wavelet->integrals(level)),
+                header);
+    coefficients = (signal->rowwise() - headerMean(header)) * header.kltBasis();
+    wavelet->forward(coefficients);
+    if (local_frames) geometryToLocalFrames(*wavelet, coefficients);
+    weightCoefficients(*wavelet, local_frames, true, coefficients);
+  };
+  transform(options.frames != DetailFrames::kXyz);
 
   clock.begin("code", 0.9);
   r.header_bytes = containerHeaderSize(channels);
@@ -390,6 +415,19 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
     r.planes = stats.planes;
     return writeContainer(header, stream.data(), stream.size());
   };
+  if (options.frames == DetailFrames::kAuto) {
+    // Local frames gain where the map is good and lose where a crushed part makes the decoder's
+    // coarse surface, and so its frames, far from the encoder's: code both ways at the rate (for
+    // max_error at 1 bit per surfel) and keep the closer.
+    const std::size_t trial = limit > 0 ? limit : std::max(r.header_bytes + trim_block.size() + 64, n / 8);
+    Result<double> local_error = surfaceError(work, encodeAt(trial));
+    transform(false);
+    Result<double> xyz_error = surfaceError(work, encodeAt(trial));
+    if (!local_error.ok()) return local_error.status();
+    if (!xyz_error.ok()) return xyz_error.status();
+    if (*local_error < *xyz_error) transform(true);
+  }
+  r.local_frames = (header.flags & kFlagLocalFrames) != 0;
   std::vector<uint8_t> file;
   if (options.max_error > 0.0) {
     // The embedded stream makes every size a valid file: bisect the size (in log steps of 1 %)

@@ -410,7 +410,7 @@ struct CompressArgs {
   int level_offset = 0;
   bool no_trim = false;
   bool allow_folds = false;
-  bool xyz_details = false;
+  bool xyz_details = false, local_frames = false;
   std::string sphere;  // a `map` output whose u_x u_y u_z are used instead of mapping again
   bool json = false;
 };
@@ -455,7 +455,9 @@ sw::Result<std::vector<uint8_t>> compressToFile(const CompressArgs& a, const sw:
   options.mapping.references = a.refs;
   options.trim_holes = !a.no_trim;
   options.allow_folds = a.allow_folds;
-  options.local_frames = !a.xyz_details;
+  options.frames = a.xyz_details     ? sw::DetailFrames::kXyz
+                   : a.local_frames ? sw::DetailFrames::kLocal
+                                    : sw::DetailFrames::kAuto;
   if (!a.sphere.empty()) {
     sw::Result<sw::SpherePoints> sphere = readSphere(a.sphere, surfels.size());
     if (!sphere.ok()) return sphere.status();
@@ -497,6 +499,7 @@ int runCompress(const CompressArgs& a) {
         .add("mapping_error_rms", report.mapping.mapping_error_rms)
         .add("folded_fraction", report.mapping.folded_fraction)
         .add("resample_fallback", report.resample_fallback)
+        .add("local_frames", report.local_frames)
         .add("flipped_grid_fraction", report.flipped_grid_fraction)
         .add("trimmed_vertices", report.trimmed_vertices)
         .add("trim_mask_bytes", report.trim_mask_bytes)
@@ -977,8 +980,10 @@ std::pair<CLI::Option*, CLI::Option*> addCodecFlags(CLI::App* command, CompressA
   command->add_flag("--allow-folds", args.allow_folds,
                     "Code a surface that is not genus 0 (or whose map stays folded) anyway");
   command->add_flag("--no-trim", args.no_trim, "Keep the grid over the input's holes (no hole mask)");
-  command->add_flag("--xyz-details", args.xyz_details,
-                    "Code geometry details in x, y, z (the paper) instead of local frames");
+  CLI::Option* xyz = command->add_flag("--xyz-details", args.xyz_details,
+                                       "Code geometry details in x, y, z (the paper); default: whichever of that and "
+                                       "local frames decodes closer");
+  command->add_flag("--local-frames", args.local_frames, "Code geometry details in local frames")->excludes(xyz);
   return {bpp, bytes};
 }
 

@@ -20,6 +20,8 @@ namespace surfelwave {
 // Called with a stage name and the fraction of the whole job done, from the calling thread.
 using ProgressCallback = std::function<void(const std::string& stage, double fraction)>;
 
+enum class DetailFrames { kAuto, kLocal, kXyz };
+
 struct CompressOptions {
   // The rate: a file of at most `bytes` bytes (0: no limit); when bits_per_surfel > 0 the limit is
   // floor(bits_per_surfel · N / 8) bytes instead. Without a limit the stream runs to `precision`.
@@ -41,9 +43,10 @@ struct CompressOptions {
   // A map that stays folded on more than 1 % of the surfels (the surface is probably not genus 0)
   // is refused with kNotGenusZero; this codes it anyway.
   bool allow_folds = false;
-  // Code the geometry details in local (normal, tangent, tangent) frames, the tangential parts
-  // with fewer bits (ALGORITHMS.md §10.1).
-  bool local_frames = true;
+  // Geometry details in local (normal, tangent, tangent) frames, the tangential parts with fewer
+  // bits (ALGORITHMS.md §10.1), or in x, y, z (the paper). kAuto codes both and keeps the one
+  // whose decoded surface is closer to the input (about twice the coding time).
+  DetailFrames frames = DetailFrames::kAuto;
   MappingOptions mapping;
   // A map computed before (e.g. by `surfelwave map`): one unit vector per surfel. Empty: compress
   // maps the surfels itself with `mapping`. The same map gives the same stream.
@@ -63,6 +66,7 @@ struct CompressReport {
   int channels = 0;
   MappingReport mapping;
   std::size_t resample_fallback = 0;  // grid vertices outside every Shepard radius
+  bool local_frames = false;          // the geometry details were coded in local frames
   double flipped_grid_fraction = 0.0; // grid triangles facing against the surface when pulled back
   std::size_t trimmed_vertices = 0;   // grid vertices the decoder drops (holes of the input)
   std::size_t trim_mask_bytes = 0;    // their mask, at the start of the stream

@@ -68,10 +68,11 @@ double symmetricError(const SurfelSet& original, const SurfelSet& decoded) {
   return std::max(directedRms(original, decoded), directedRms(decoded, original)) / diagonal(original);
 }
 
-std::vector<uint8_t> compressed(std::size_t bytes, bool color = true) {
+std::vector<uint8_t> compressed(std::size_t bytes, bool color = true, DetailFrames frames = DetailFrames::kAuto) {
   CompressOptions options;
   options.bytes = bytes;
   options.color = color;
+  options.frames = frames;
   Result<std::vector<uint8_t>> file = compress(blob(), options);
   EXPECT_TRUE(file.ok()) << file.status().toString();
   return file.ok() ? *file : std::vector<uint8_t>{};
@@ -103,14 +104,17 @@ TEST(Codec, ByteBudgetIsMetExactlyAndTheErrorFallsWithRate) {
   EXPECT_LT(previous, 0.001);
 }
 
+// With the frames fixed: the automatic choice may pick differently at another budget.
 TEST(Codec, APrefixDecodesToTheSameSurfaceAsThatBudget) {
-  const std::vector<uint8_t> full = compressed(3200);
-  for (std::size_t bytes : {300, 1000}) {
-    const DecodedSurface cut = decoded(full, bytes);
-    const DecodedSurface budget = decoded(compressed(bytes));
-    ASSERT_EQ(cut.surfels.size(), budget.surfels.size());
-    for (std::size_t i = 0; i < cut.surfels.size(); ++i)
-      ASSERT_EQ(cut.surfels.position[i], budget.surfels.position[i]) << bytes << " " << i;
+  for (DetailFrames frames : {DetailFrames::kLocal, DetailFrames::kXyz}) {
+    const std::vector<uint8_t> full = compressed(3200, true, frames);
+    for (std::size_t bytes : {300, 1000}) {
+      const DecodedSurface cut = decoded(full, bytes);
+      const DecodedSurface budget = decoded(compressed(bytes, true, frames));
+      ASSERT_EQ(cut.surfels.size(), budget.surfels.size());
+      for (std::size_t i = 0; i < cut.surfels.size(); ++i)
+        ASSERT_EQ(cut.surfels.position[i], budget.surfels.position[i]) << bytes << " " << i;
+    }
   }
 }
 
@@ -260,13 +264,21 @@ TEST(Codec, LocalFramesBeatXyzDetailsAndAreFlagged) {
     CompressOptions options;
     options.bytes = bytes;
     options.color = false;
+    options.frames = DetailFrames::kLocal;
     Result<std::vector<uint8_t>> local = compress(blob(), options);
-    options.local_frames = false;
+    options.frames = DetailFrames::kXyz;
     Result<std::vector<uint8_t>> xyz = compress(blob(), options);
-    ASSERT_TRUE(local.ok() && xyz.ok());
+    options.frames = DetailFrames::kAuto;
+    CompressReport report;
+    Result<std::vector<uint8_t>> chosen = compress(blob(), options, &report);
+    ASSERT_TRUE(local.ok() && xyz.ok() && chosen.ok());
     EXPECT_EQ((*local)[15] & 2, 2);
     EXPECT_EQ((*xyz)[15] & 2, 0);
-    EXPECT_LT(symmetricError(blob(), decoded(*local).surfels), symmetricError(blob(), decoded(*xyz).surfels)) << bytes;
+    const double local_error = symmetricError(blob(), decoded(*local).surfels);
+    EXPECT_LT(local_error, symmetricError(blob(), decoded(*xyz).surfels)) << bytes;
+    // The automatic choice is one of the two, here the local frames.
+    EXPECT_TRUE(report.local_frames);
+    EXPECT_EQ(*chosen, *local);
   }
 }
 
