@@ -1,6 +1,8 @@
 // The CLI as a user runs it: exit codes, messages on stderr, JSON keys, files written whole.
 #include <gtest/gtest.h>
 
+#include "cli_run.h"
+
 #include <array>
 #include <cmath>
 #include <cstdio>
@@ -18,33 +20,9 @@ namespace {
 
 namespace fs = std::filesystem;
 
-struct CliRun {
-  int exit_code;
-  std::string out;
-  std::string err;
-};
+fs::path scratch() { return scratchFolder("cli"); }
 
-std::string slurp(const fs::path& path) {
-  std::ifstream in(path);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
-fs::path scratch() {
-  fs::path dir = fs::path(SURFELWAVE_TEST_TMP) / "cli";
-  fs::create_directories(dir);
-  return dir;
-}
-
-CliRun run(const std::string& args) {
-  // ctest runs tests as parallel processes: each test gets its own capture files.
-  const std::string test = ::testing::UnitTest::GetInstance()->current_test_info()->name();
-  const fs::path out = scratch() / (test + ".stdout"), err = scratch() / (test + ".stderr");
-  const std::string command = std::string(SURFELWAVE_CLI) + " " + args + " >" + out.string() + " 2>" + err.string();
-  const int status = std::system(command.c_str());
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, slurp(out), slurp(err)};
-}
+CliRun run(const std::string& args) { return runCli(scratch(), args); }
 
 TEST(Cli, GenerateWritesTheRequestedSurfelsWithEveryAttribute) {
   const fs::path path = scratch() / "sphere.ply";

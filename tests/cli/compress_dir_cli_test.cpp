@@ -1,6 +1,8 @@
 // `surfelwave compress-dir` as a user runs it: a folder with good and broken inputs, the manifest,
 // the exit code, a resumed run, and --jobs giving the same files as one job.
 #include <gtest/gtest.h>
+
+#include "cli_run.h"
 #include <sys/wait.h>
 
 #include <cmath>
@@ -21,33 +23,9 @@ namespace fs = std::filesystem;
 using cli::JsonReader;
 using cli::JsonValue;
 
-struct CliRun {
-  int exit_code;
-  std::string out;
-  std::string err;
-};
+fs::path scratch() { return scratchFolder("cli-compress-dir"); }
 
-fs::path scratch() {
-  fs::path dir = fs::path(SURFELWAVE_TEST_TMP) / "cli-compress-dir";
-  fs::create_directories(dir);
-  return dir;
-}
-
-std::string slurp(const fs::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
-CliRun run(const std::string& args) {
-  // ctest runs tests as parallel processes: each test gets its own capture files.
-  const std::string test = ::testing::UnitTest::GetInstance()->current_test_info()->name();
-  const fs::path out = scratch() / (test + ".stdout"), err = scratch() / (test + ".stderr");
-  const std::string command = std::string(SURFELWAVE_CLI) + " " + args + " >" + out.string() + " 2>" + err.string();
-  const int status = std::system(command.c_str());
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, slurp(out), slurp(err)};
-}
+CliRun run(const std::string& args) { return runCli(scratch(), args); }
 
 // A fresh folder for this test alone.
 fs::path testFolder() {

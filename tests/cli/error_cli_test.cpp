@@ -1,6 +1,8 @@
 // `surfelwave error` as a user runs it: JSON values for identical and offset inputs, the per-point
 // PLY, the human summary, and a missing input.
 #include <gtest/gtest.h>
+
+#include "cli_run.h"
 #include <sys/wait.h>
 
 #include <cmath>
@@ -17,32 +19,9 @@ namespace {
 
 namespace fs = std::filesystem;
 
-struct ErrorRun {
-  int exit_code;
-  std::string out;
-  std::string err;
-};
+fs::path scratch() { return scratchFolder("cli-error"); }
 
-fs::path scratch() {
-  fs::path dir = fs::path(SURFELWAVE_TEST_TMP) / "cli-error";
-  fs::create_directories(dir);
-  return dir;
-}
-
-std::string slurp(const fs::path& path) {
-  std::ifstream in(path);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
-ErrorRun run(const std::string& args) {
-  const std::string test = ::testing::UnitTest::GetInstance()->current_test_info()->name();
-  const fs::path out = scratch() / (test + ".stdout"), err = scratch() / (test + ".stderr");
-  const std::string command = std::string(SURFELWAVE_CLI) + " " + args + " >" + out.string() + " 2>" + err.string();
-  const int status = std::system(command.c_str());
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, slurp(out), slurp(err)};
-}
+CliRun run(const std::string& args) { return runCli(scratch(), args); }
 
 // The number after "key": in a flat JSON object; NaN when absent or null.
 double jsonNumber(const std::string& json, const std::string& key) {
@@ -58,7 +37,7 @@ double jsonNumber(const std::string& json, const std::string& key) {
 TEST(CliError, FileAgainstItselfIsZeroWithTheCappedPsnr) {
   const fs::path path = scratch() / "self.ply";
   ASSERT_EQ(run("generate sphere " + path.string() + " --count 2000 --seed 3").exit_code, 0);
-  ErrorRun r = run("error " + path.string() + " " + path.string() + " --json");
+  CliRun r = run("error " + path.string() + " " + path.string() + " --json");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   // Point metrics are exact: every nearest neighbour is the point itself.
   for (const char* key : {"\"d1_psnr\": 999.99,", "\"d2_psnr\": 999.99,", "\"hausdorff_dbb\": 0,",
@@ -86,7 +65,7 @@ TEST(CliError, OffsetCopyPrintsTheOffset) {
   doubles.precision = PositionPrecision::kDouble;
   ASSERT_TRUE(writePly(test_path.string(), offset, doubles).ok());
 
-  ErrorRun r =
+  CliRun r =
       run("error " + ref_path.string() + " " + test_path.string() + " --json --per-point " + per_point.string());
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const double d_bb = jsonNumber(r.out, "d_bb");
@@ -109,7 +88,7 @@ TEST(CliError, OffsetCopyPrintsTheOffset) {
   for (double e : error->values) sum2 += e * e;
   EXPECT_NEAR(std::sqrt(sum2 / static_cast<double>(error->values.size())), jsonNumber(r.out, "e_rms_dbb"), 1e-6);
 
-  ErrorRun human = run("error " + ref_path.string() + " " + test_path.string() + " --peak 2");
+  CliRun human = run("error " + ref_path.string() + " " + test_path.string() + " --peak 2");
   ASSERT_EQ(human.exit_code, 0) << human.err;
   EXPECT_TRUE(human.out.empty()) << human.out;
   for (const char* text : {"E_RMS", "d_bb", "D1 PSNR", "D2 PSNR", "peak 2", "Hausdorff", "Y-PSNR"})
@@ -119,11 +98,11 @@ TEST(CliError, OffsetCopyPrintsTheOffset) {
 TEST(CliError, MissingFileExitsWithOneAndNamesIt) {
   const fs::path path = scratch() / "present.ply";
   ASSERT_EQ(run("generate sphere " + path.string() + " --count 200").exit_code, 0);
-  ErrorRun r = run("error /nonexistent/reference.ply " + path.string());
+  CliRun r = run("error /nonexistent/reference.ply " + path.string());
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.err.find("/nonexistent/reference.ply"), std::string::npos) << r.err;
   EXPECT_NE(r.err.find("file_not_found"), std::string::npos) << r.err;
-  ErrorRun t = run("error " + path.string() + " /nonexistent/test.ply --json");
+  CliRun t = run("error " + path.string() + " /nonexistent/test.ply --json");
   EXPECT_EQ(t.exit_code, 1);
   EXPECT_NE(t.err.find("/nonexistent/test.ply"), std::string::npos) << t.err;
   EXPECT_TRUE(t.out.empty()) << t.out;
