@@ -17,26 +17,31 @@ struct DijkstraSolver::Impl {
   QueueKind kind;
   std::vector<double> dist;
   std::vector<uint32_t> pred;
-  std::vector<uint8_t> done;
   BinaryHeapQueue heap;
   RadixHeapQueue radix;
   uint32_t source = 0;
 
+  // A vertex is final when it pops with its current distance: pushes are strictly decreasing
+  // per vertex, so exactly one of its entries matches. Raw pointers keep the loop free of reloads.
   template <class Queue>
   void solve(Queue& queue) {
+    const uint32_t* offsets = graph->offsets.data();
+    const uint32_t* targets = graph->targets.data();
+    const double* weights = graph->weights.data();
+    double* distance = dist.data();
+    uint32_t* predecessor = pred.data();
     queue.clear();
     queue.push(0.0, source);
     while (!queue.empty()) {
       const auto [d, v] = queue.pop();
-      if (done[v] || d != dist[v]) continue;
-      done[v] = 1;
-      const uint32_t begin = graph->offsets[v], end = graph->offsets[v + 1];
-      for (uint32_t k = begin; k < end; ++k) {
-        const uint32_t w = graph->targets[k];
-        const double candidate = d + graph->weights[k];
-        if (candidate < dist[w]) {
-          dist[w] = candidate;
-          pred[w] = v;
+      if (d != distance[v]) continue;
+      const uint32_t end = offsets[v + 1];
+      for (uint32_t k = offsets[v]; k < end; ++k) {
+        const uint32_t w = targets[k];
+        const double candidate = d + weights[k];
+        if (candidate < distance[w]) {
+          distance[w] = candidate;
+          predecessor[w] = v;
           queue.push(candidate, w);
         }
       }
@@ -50,7 +55,6 @@ DijkstraSolver::DijkstraSolver(const SurfelGraph& graph, QueueKind queue) : impl
   const std::size_t n = graph.vertexCount();
   impl_->dist.assign(n, std::numeric_limits<double>::infinity());
   impl_->pred.assign(n, std::numeric_limits<uint32_t>::max());
-  impl_->done.assign(n, 0);
 }
 DijkstraSolver::~DijkstraSolver() = default;
 DijkstraSolver::DijkstraSolver(DijkstraSolver&&) noexcept = default;
@@ -61,7 +65,6 @@ std::span<const double> DijkstraSolver::run(uint32_t source) {
   assert(source < s.dist.size());
   std::fill(s.dist.begin(), s.dist.end(), std::numeric_limits<double>::infinity());
   std::fill(s.pred.begin(), s.pred.end(), std::numeric_limits<uint32_t>::max());
-  std::fill(s.done.begin(), s.done.end(), 0);
   s.source = source;
   s.dist[source] = 0.0;
   s.pred[source] = source;
