@@ -11,10 +11,14 @@
 #include <omp.h>
 
 #include "surfelwave/geodesic.h"
+#include "util/huge_pages.h"
 #include "util/knn.h"
 
 namespace surfelwave {
 namespace {
+
+// Below this many surfels a second thread costs more in start-up and joins than it saves.
+constexpr std::size_t kParallelMin = 16384;
 
 struct Edge {
   uint32_t a, b;
@@ -47,39 +51,58 @@ class NearestOutside {
   bool found_ = false;
 };
 
-// CSR of the union of the edge blocks, rows sorted by target.
+// CSR of the union of the edge blocks, rows sorted by target. Thread t owns the rows of one
+// index range and scans every edge for them, so rows fill in edge order whatever the thread
+// count, without atomics.
 SurfelGraph csrFromEdges(std::size_t n, const std::vector<std::vector<Edge>>& blocks) {
   SurfelGraph g;
   g.offsets.assign(n + 1, 0);
-  for (const auto& edges : blocks)
-    for (const Edge& e : edges) {
-      ++g.offsets[e.a + 1];
-      ++g.offsets[e.b + 1];
-    }
-  std::partial_sum(g.offsets.begin(), g.offsets.end(), g.offsets.begin());
-  g.targets.resize(g.offsets[n]);
-  g.weights.resize(g.offsets[n]);
-  std::vector<uint32_t> fill(g.offsets.begin(), g.offsets.end() - 1);
-  for (const auto& edges : blocks)
-    for (const Edge& e : edges) {
-      g.targets[fill[e.a]] = e.b;
-      g.weights[fill[e.a]++] = e.length;
-      g.targets[fill[e.b]] = e.a;
-      g.weights[fill[e.b]++] = e.length;
-    }
-  for (std::size_t i = 0; i < n; ++i) {
-    // Sort each row by target index (rows are short: insertion sort on index/weight pairs).
-    const uint32_t begin = g.offsets[i], end = g.offsets[i + 1];
-    for (uint32_t k = begin + 1; k < end; ++k) {
-      const uint32_t t = g.targets[k];
-      const double w = g.weights[k];
-      uint32_t m = k;
-      for (; m > begin && g.targets[m - 1] > t; --m) {
-        g.targets[m] = g.targets[m - 1];
-        g.weights[m] = g.weights[m - 1];
+  const int threads = n >= kParallelMin ? omp_get_max_threads() : 1;
+#pragma omp parallel num_threads(threads)
+  {
+    const int t = omp_get_thread_num(), team = omp_get_num_threads();
+    const uint32_t lo = static_cast<uint32_t>(n * t / team), hi = static_cast<uint32_t>(n * (t + 1) / team);
+    uint32_t* degree = g.offsets.data() + 1;
+    for (const auto& edges : blocks)
+      for (const Edge& e : edges) {
+        if (e.a >= lo && e.a < hi) ++degree[e.a];
+        if (e.b >= lo && e.b < hi) ++degree[e.b];
       }
-      g.targets[m] = t;
-      g.weights[m] = w;
+#pragma omp barrier
+#pragma omp single
+    {
+      std::partial_sum(g.offsets.begin(), g.offsets.end(), g.offsets.begin());
+      resizeHuge(g.targets, g.offsets[n]);
+      resizeHuge(g.weights, g.offsets[n]);
+    }
+    std::vector<uint32_t> fill(g.offsets.begin() + lo, g.offsets.begin() + hi);
+    for (const auto& edges : blocks)
+      for (const Edge& e : edges) {
+        if (e.a >= lo && e.a < hi) {
+          const uint32_t at = fill[e.a - lo]++;
+          g.targets[at] = e.b;
+          g.weights[at] = e.length;
+        }
+        if (e.b >= lo && e.b < hi) {
+          const uint32_t at = fill[e.b - lo]++;
+          g.targets[at] = e.a;
+          g.weights[at] = e.length;
+        }
+      }
+    // Rows arrive nearly sorted (edges come in surfel order): insertion sort on target/weight pairs.
+    for (uint32_t i = lo; i < hi; ++i) {
+      const uint32_t begin = g.offsets[i], end = g.offsets[i + 1];
+      for (uint32_t k = begin + 1; k < end; ++k) {
+        const uint32_t target = g.targets[k];
+        const double w = g.weights[k];
+        uint32_t m = k;
+        for (; m > begin && g.targets[m - 1] > target; --m) {
+          g.targets[m] = g.targets[m - 1];
+          g.weights[m] = g.weights[m - 1];
+        }
+        g.targets[m] = target;
+        g.weights[m] = w;
+      }
     }
   }
   return g;
@@ -217,7 +240,7 @@ Result<SurfelGraph> buildSurfelGraph(const SurfelSet& surfels, const SurfelGraph
   // ball of radius 2·s·r covers the pair's reach s·(r_i + r_j); so one outsized radius does not
   // widen every query. Each thread scans one contiguous block of surfels, and the blocks are
   // concatenated in order: the edge list is the same whatever the thread count.
-  const int threads = omp_get_max_threads();
+  const int threads = n >= kParallelMin ? omp_get_max_threads() : 1;
   std::vector<std::vector<Edge>> block_edges(threads);
   std::size_t pruned = 0;
 #pragma omp parallel num_threads(threads) reduction(+ : pruned)
@@ -226,11 +249,12 @@ Result<SurfelGraph> buildSurfelGraph(const SurfelSet& surfels, const SurfelGraph
     const std::size_t begin = n * t / team, end = n * (t + 1) / team;
     std::vector<std::pair<uint32_t, double>> found;
     std::vector<Edge>& mine = block_edges[t];
-    mine.reserve(8 * (end - begin));
-    for (std::size_t i = begin; i < end; ++i) {
+    reserveHuge(mine, 16 * (end - begin));
+    for (uint32_t i = static_cast<uint32_t>(begin); i < end; ++i) {
       const Eigen::Vector3d& p = surfels.position[i];
       const double r_i = surfels.radius[i];
       tree.radius(p, 2.0 * scale * r_i * (1.0 + 1e-12), found);  // nanoflann's ball is open
+      if (mine.size() + found.size() > mine.capacity()) reserveHuge(mine, 2 * mine.capacity() + found.size());
       const std::size_t first = mine.size();
       for (const auto& [j, dist2] : found) {
         const double r_j = surfels.radius[j];
@@ -241,7 +265,7 @@ Result<SurfelGraph> buildSurfelGraph(const SurfelSet& surfels, const SurfelGraph
           ++pruned;
           continue;
         }
-        mine.push_back({static_cast<uint32_t>(i), j, std::sqrt(dist2)});
+        mine.push_back({i, j, std::sqrt(dist2)});
       }
       std::sort(mine.begin() + first, mine.end(), [](const Edge& x, const Edge& y) { return x.b < y.b; });
     }

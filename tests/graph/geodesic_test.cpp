@@ -1,7 +1,10 @@
 #include <gtest/gtest.h>
 #include <omp.h>
 
+#include <algorithm>
 #include <cmath>
+#include <iterator>
+#include <numbers>
 
 #include "prep/analytic_samples.h"
 #include "surfelwave/geodesic.h"
@@ -109,6 +112,63 @@ TEST(SurfelGraph, SameGraphWhateverTheThreadCount) {
   EXPECT_EQ(one->offsets, two->offsets);
   EXPECT_EQ(one->targets, two->targets);
   EXPECT_EQ(one->weights, two->weights);
+}
+
+// Large enough for the parallel build; radii from 0.5× to 2× the spacing, so that many pairs
+// are found from one side only; a second piece, so that a bridge is added.
+TEST(SurfelGraph, LargeGraphFollowsTheDefinitionWhateverTheThreadCount) {
+  SurfelSet s;
+  const std::size_t n = 24000;
+  for (std::size_t i = 0; i < n; ++i) {
+    const double z = 2.0 * uniformAt(11, i) - 1.0, phi = 2.0 * std::numbers::pi * uniformAt(12, i);
+    const double rho = std::sqrt(1.0 - z * z);
+    Eigen::Vector3d p(rho * std::cos(phi), rho * std::sin(phi), z);
+    if (i % 8 == 0) p = -p;  // some normals point inward: pruned edges
+    const bool second_piece = i >= n - 2000;
+    s.position.push_back(second_piece ? Eigen::Vector3d(0.2 * p + Eigen::Vector3d(3, 0, 0)) : p);
+    s.normal.push_back(i % 8 == 0 ? Eigen::Vector3d(-p) : p);
+    s.radius.push_back((second_piece ? 0.2 : 1.0) * 0.02 * (0.5 + 1.5 * uniformAt(13, i)));
+  }
+  omp_set_num_threads(1);
+  SurfelGraphReport report_one;
+  Result<SurfelGraph> one = buildSurfelGraph(s, {}, &report_one);
+  omp_set_num_threads(2);
+  SurfelGraphReport report_two;
+  Result<SurfelGraph> two = buildSurfelGraph(s, {}, &report_two);
+  ASSERT_TRUE(one.ok() && two.ok());
+  EXPECT_EQ(one->offsets, two->offsets);
+  EXPECT_EQ(one->targets, two->targets);
+  EXPECT_EQ(one->weights, two->weights);
+  EXPECT_EQ(report_one.pruned_by_normal, report_two.pruned_by_normal);
+  EXPECT_GT(report_one.pruned_by_normal, 0u);
+  EXPECT_GE(report_one.components, 2u);
+  EXPECT_EQ(report_one.bridges, report_one.components - 1);
+
+  // Rows of sampled surfels against the definition, by brute force: the bridges are the only
+  // entries outside it.
+  const double cos_limit = std::cos(95.0 * std::numbers::pi / 180.0);
+  std::size_t outside = 0;
+  for (std::size_t k = 0; k < 300; ++k) {
+    const uint32_t i = static_cast<uint32_t>(uniformAt(14, k) * static_cast<double>(n));
+    std::vector<uint32_t> expected;
+    for (uint32_t j = 0; j < n; ++j) {
+      const double reach = s.radius[i] + s.radius[j];
+      if (j != i && (s.position[i] - s.position[j]).squaredNorm() <= reach * reach &&
+          s.normal[i].dot(s.normal[j]) > cos_limit)
+        expected.push_back(j);
+    }
+    std::span<const uint32_t> row = one->neighbours(i);
+    ASSERT_TRUE(std::is_sorted(row.begin(), row.end()));
+    std::vector<uint32_t> extra;
+    std::set_difference(row.begin(), row.end(), expected.begin(), expected.end(), std::back_inserter(extra));
+    outside += extra.size();
+    std::vector<uint32_t> missing;
+    std::set_difference(expected.begin(), expected.end(), row.begin(), row.end(), std::back_inserter(missing));
+    EXPECT_TRUE(missing.empty()) << "surfel " << i << " misses " << missing.size() << " neighbours";
+    for (uint32_t k2 = one->offsets[i]; k2 < one->offsets[i + 1]; ++k2)
+      EXPECT_EQ(one->weights[k2], (s.position[i] - s.position[one->targets[k2]]).norm());
+  }
+  EXPECT_LE(outside, 2 * report_one.bridges);
 }
 
 TEST(SurfelGraph, RefusesSurfelsWithoutRadii) {
