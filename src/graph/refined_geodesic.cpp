@@ -21,34 +21,39 @@ namespace {
 
 // Triangle (a, b, v) unfolded into the plane: a at the origin, b at (ab, 0), v at (xv, yv), yv > 0.
 struct UnfoldedTriangle {
-  double ab = 0.0, xv = 0.0, yv = 0.0;
+  double ab = 0.0, xv = 0.0, yv = 0.0, half_inv_ab = 0.0;
 };
 
 UnfoldedTriangle unfold(const Eigen::Vector3d& a, const Eigen::Vector3d& b, const Eigen::Vector3d& v) {
   UnfoldedTriangle t;
   const double ab2 = (b - a).squaredNorm();
   if (ab2 <= 0.0) return t;
-  t.ab = std::sqrt(ab2);
+  const double ab = std::sqrt(ab2);
   const double av2 = (v - a).squaredNorm(), bv2 = (v - b).squaredNorm();
-  t.xv = (av2 - bv2 + ab2) / (2.0 * t.ab);
-  const double yv2 = av2 - t.xv * t.xv;
+  const double xv = (av2 - bv2 + ab2) / (2.0 * ab);
+  const double yv2 = av2 - xv * xv;
+  t.ab = ab;
+  t.half_inv_ab = 0.5 / ab;
+  t.xv = xv;
   t.yv = yv2 > 1e-12 * ab2 ? std::sqrt(yv2) : 0.0;
   return t;
 }
 
 // Distance at v from a point source at distances da, db from a, b; +inf when the circles do not
-// meet or the source's ray to v does not cross the edge ab.
+// meet or the source's ray to v does not cross the edge ab. The source s = (xs, ys), ys < 0; the
+// ray crosses y = 0 at xs + (xv − xs)·(−ys)/(yv − ys), tested without the division.
 double pointSourceUpdate(const UnfoldedTriangle& t, double da, double db) {
   if (t.yv <= 0.0) return std::numeric_limits<double>::infinity();
-  const double xs = (da * da - db * db + t.ab * t.ab) / (2.0 * t.ab);
+  const double ab = t.ab;
+  const double xs = (da * da - db * db + ab * ab) * t.half_inv_ab;
   const double ys2 = da * da - xs * xs;
   if (ys2 < 0.0) return std::numeric_limits<double>::infinity();
   const double ys = -std::sqrt(ys2);
-  const double xc = xs + (t.xv - xs) * (-ys) / (t.yv - ys);
-  if (xc < 0.0 || xc > t.ab) return std::numeric_limits<double>::infinity();
-  return std::hypot(t.xv - xs, t.yv - ys);
+  const double dx = t.xv - xs, dy = t.yv - ys;  // dy > 0
+  const double crossing = xs * dy - dx * ys;    // (crossing abscissa) · dy
+  if (crossing < 0.0 || crossing > ab * dy) return std::numeric_limits<double>::infinity();
+  return std::sqrt(dx * dx + dy * dy);
 }
-
 
 }  // namespace
 
@@ -59,11 +64,16 @@ struct RefinedGeodesicSolver::Impl {
   // is (fan[k], next entry cyclically, v) unfolded, with ab = 0 where the two do not span one.
   std::vector<uint32_t> fan_offsets, fan;
   std::vector<UnfoldedTriangle> triangle;
-  // For CSR edge k = (u → w): the position of u in w's fan, or kNotInFan.
-  static constexpr uint8_t kNotInFan = 0xFF;
-  std::vector<uint8_t> fan_slot;
+  // For CSR edge e = (u → w) with u in w's fan: the fan triangles of w on either side of u,
+  // (u, next, w) and (prev, u, w), by their third corner and their index in `triangle`; stored
+  // along the edges so that relaxing an edge reads them in order.
+  static constexpr uint32_t kNotInFan = 0xFFFFFFFF;
+  struct EdgeFan {
+    uint32_t next = kNotInFan, prev = kNotInFan;  // third corners
+    uint32_t next_triangle = 0, prev_triangle = 0;
+  };
+  std::vector<EdgeFan> edge_fan;
   std::vector<double> dist;
-  std::vector<uint8_t> done;
   RadixHeapQueue queue;
 
   void buildFans(int fan_size) {
@@ -103,24 +113,18 @@ struct RefinedGeodesicSolver::Impl {
   }
 
   void buildSlots() {
-    fan_slot.assign(graph->targets.size(), kNotInFan);
+    edge_fan.assign(graph->targets.size(), EdgeFan{});
 #pragma omp parallel for schedule(dynamic, 1024)
     for (std::size_t u = 0; u < graph->vertexCount(); ++u)
       for (uint32_t e = graph->offsets[u]; e < graph->offsets[u + 1]; ++e) {
         const uint32_t w = graph->targets[e];
-        for (uint32_t k = fan_offsets[w]; k < fan_offsets[w + 1]; ++k)
-          if (fan[k] == u) fan_slot[e] = static_cast<uint8_t>(k - fan_offsets[w]);
+        const uint32_t begin = fan_offsets[w], m = fan_offsets[w + 1] - begin;
+        for (uint32_t k = 0; k < m; ++k)
+          if (fan[begin + k] == u) {
+            const uint32_t next = begin + (k + 1 == m ? 0 : k + 1), prev = begin + (k == 0 ? m - 1 : k - 1);
+            edge_fan[e] = {fan[next], fan[prev], begin + k, prev};
+          }
       }
-  }
-
-  // Best point-source update at v through the fan triangles on either side of u (slot k).
-  double throughFan(uint32_t v, uint32_t u, uint32_t k) const {
-    const uint32_t begin = fan_offsets[v], m = fan_offsets[v + 1] - begin;
-    const uint32_t next = begin + (k + 1 == m ? 0 : k + 1), prev = begin + (k == 0 ? m - 1 : k - 1);
-    double best = std::numeric_limits<double>::infinity();
-    if (done[fan[next]]) best = std::min(best, pointSourceUpdate(triangle[begin + k], dist[u], dist[fan[next]]));
-    if (done[fan[prev]]) best = std::min(best, pointSourceUpdate(triangle[prev], dist[fan[prev]], dist[u]));
-    return best;
   }
 };
 
@@ -133,7 +137,6 @@ RefinedGeodesicSolver::RefinedGeodesicSolver(const SurfelSet& surfels, const Sur
   impl_->buildFans(std::clamp(options.fan_size, 3, 64));
   impl_->buildSlots();
   impl_->dist.assign(graph.vertexCount(), std::numeric_limits<double>::infinity());
-  impl_->done.assign(graph.vertexCount(), 0);
 }
 RefinedGeodesicSolver::~RefinedGeodesicSolver() = default;
 RefinedGeodesicSolver::RefinedGeodesicSolver(RefinedGeodesicSolver&&) noexcept = default;
@@ -143,25 +146,39 @@ std::span<const double> RefinedGeodesicSolver::run(uint32_t source) {
   Impl& s = *impl_;
   const SurfelGraph& g = *s.graph;
   std::fill(s.dist.begin(), s.dist.end(), std::numeric_limits<double>::infinity());
-  std::fill(s.done.begin(), s.done.end(), 0);
   s.dist[source] = 0.0;
   // A triangle update can beat both of its corners and so fall below the key being scanned;
   // it is clamped to that key, which keeps the keys monotone for the radix heap (the clamp
   // only ever raises a distance, and only where the update would have been non-causal).
-  s.queue.clear();
-  s.queue.push(0.0, source);
-  while (!s.queue.empty()) {
-    const auto [d, u] = s.queue.pop();
-    if (s.done[u] || d != s.dist[u]) continue;
-    s.done[u] = 1;
-    for (uint32_t e = g.offsets[u]; e < g.offsets[u + 1]; ++e) {
-      const uint32_t w = g.targets[e];
-      if (s.done[w]) continue;
-      double candidate = d + g.weights[e];
-      if (s.fan_slot[e] != Impl::kNotInFan) candidate = std::max(d, std::min(candidate, s.throughFan(w, u, s.fan_slot[e])));
-      if (candidate < s.dist[w]) {
-        s.dist[w] = candidate;
-        s.queue.push(candidate, w);
+  // A corner of a fan triangle is final exactly when its distance is at most the key being
+  // scanned (keys are monotone and no update goes below that key).
+  const uint32_t* offsets = g.offsets.data();
+  const uint32_t* targets = g.targets.data();
+  const double* weights = g.weights.data();
+  const Impl::EdgeFan* edge_fan = s.edge_fan.data();
+  const UnfoldedTriangle* triangle = s.triangle.data();
+  double* dist = s.dist.data();
+  RadixHeapQueue& queue = s.queue;
+  queue.clear();
+  queue.push(0.0, source);
+  while (!queue.empty()) {
+    const auto [d, u] = queue.pop();
+    if (d != dist[u]) continue;
+    const uint32_t end = offsets[u + 1];
+    for (uint32_t e = offsets[u]; e < end; ++e) {
+      const uint32_t w = targets[e];
+      const double dist_w = dist[w];
+      if (dist_w <= d) continue;  // final already (or ties d): every candidate is ≥ d
+      double candidate = d + weights[e];
+      if (const Impl::EdgeFan& f = edge_fan[e]; f.next != Impl::kNotInFan) {
+        const double d_next = dist[f.next], d_prev = dist[f.prev];
+        if (d_next <= d) candidate = std::min(candidate, pointSourceUpdate(triangle[f.next_triangle], d, d_next));
+        if (d_prev <= d) candidate = std::min(candidate, pointSourceUpdate(triangle[f.prev_triangle], d_prev, d));
+        candidate = std::max(d, candidate);
+      }
+      if (candidate < dist_w) {
+        dist[w] = candidate;
+        queue.push(candidate, w);
       }
     }
   }
