@@ -1,8 +1,6 @@
 // Geodesics: the paper's Table 1 (accuracy on analytic shapes) and Table 2 (graph build time),
 // Dijkstra with a binary heap against a radix heap, and the cost of the refined mode.
 // Run: build/bench/geodesic_bench [--quick]   (--quick skips the 1.28M-surfel input)
-#include <sys/resource.h>
-
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -36,10 +34,25 @@ double medianMs(int repeats, F&& f) {
   return ms[ms.size() / 2];
 }
 
-double peakRssMb() {
-  rusage usage{};
-  getrusage(RUSAGE_SELF, &usage);
-  return usage.ru_maxrss / 1024.0;
+// Linux: the resident high-water mark since the last reset (writing 5 to clear_refs resets it),
+// so each input's row shows the memory its own graph build adds to what is resident before.
+void resetPeakRss() {
+  if (FILE* f = std::fopen("/proc/self/clear_refs", "w")) {
+    std::fputs("5", f);
+    std::fclose(f);
+  }
+}
+
+double statusMb(const char* key) {
+  double kb = 0.0;
+  if (FILE* f = std::fopen("/proc/self/status", "r")) {
+    char line[256];
+    const std::string format = std::string(key) + ": %lf kB";
+    while (std::fgets(line, sizeof line, f))
+      if (std::sscanf(line, format.c_str(), &kb) == 1) break;
+    std::fclose(f);
+  }
+  return kb / 1024.0;
 }
 
 // RMS over (source, target ≠ source) pairs of (estimate − exact) / exact, 20 sources.
@@ -92,29 +105,43 @@ struct Input {
 };
 
 void tableTwo(const std::vector<Input>& inputs) {
-  std::printf("\n## Table 2: graph build, one-source Dijkstra (binary heap vs radix heap), refined run\n\n");
-  std::printf("| input | surfels | edges | components | graph build ms | Dijkstra heap ms | Dijkstra radix ms | refined ms | refined / radix | graph MB | peak RSS MB |\n");
+  std::printf("\n## Table 2: graph build (median of 3), one-source runs (median over 11 sources): Dijkstra with a binary heap and a radix heap, refined\n\n");
+  std::printf("| input | surfels | edges | components | graph build ms | Dijkstra heap ms | Dijkstra radix ms | refined ms | refined / radix | graph MB | build peak MB |\n");
   std::printf("|---|---|---|---|---|---|---|---|---|---|---|\n");
   for (const Input& in : inputs) {
     sw::SurfelGraphReport report;
+    const double resident_mb = statusMb("VmRSS");
+    resetPeakRss();
     sw::Result<sw::SurfelGraph> graph = sw::buildSurfelGraph(in.surfels, {}, &report);
+    const double build_peak_mb = statusMb("VmHWM") - resident_mb;
     const double build_ms = medianMs(3, [&] { graph = sw::buildSurfelGraph(in.surfels, {}, &report); });
     if (!graph.ok()) {
       std::printf("| %s | %s |\n", in.name.c_str(), graph.status().toString().c_str());
       continue;
     }
+    // One run of each kind from each of 11 spread sources, interleaved so that the machine's
+    // drift hits all three alike; medians.
     sw::DijkstraSolver heap(*graph, sw::QueueKind::kBinaryHeap), radix(*graph, sw::QueueKind::kRadixHeap);
+    sw::RefinedGeodesicSolver refined(in.surfels, *graph);
     heap.run(0);
     radix.run(0);
-    const double heap_ms = medianMs(5, [&] { heap.run(1); });
-    const double radix_ms = medianMs(5, [&] { radix.run(1); });
-    sw::RefinedGeodesicSolver refined(in.surfels, *graph);
     refined.run(0);
-    const double refined_ms = medianMs(5, [&] { refined.run(1); });
+    std::vector<double> heap_runs, radix_runs, refined_runs;
+    for (std::size_t k = 0; k < 11; ++k) {
+      const uint32_t source = static_cast<uint32_t>(in.surfels.size() * k / 11);
+      heap_runs.push_back(medianMs(1, [&] { heap.run(source); }));
+      radix_runs.push_back(medianMs(1, [&] { radix.run(source); }));
+      refined_runs.push_back(medianMs(1, [&] { refined.run(source); }));
+    }
+    auto median = [](std::vector<double> v) {
+      std::sort(v.begin(), v.end());
+      return v[v.size() / 2];
+    };
+    const double heap_ms = median(heap_runs), radix_ms = median(radix_runs), refined_ms = median(refined_runs);
     const double graph_mb = (graph->offsets.size() * 4.0 + graph->targets.size() * 4.0 + graph->weights.size() * 8.0) / 1e6;
     std::printf("| %s | %zu | %zu | %zu | %.1f | %.1f | %.1f | %.1f | %.2f | %.0f | %.0f |\n", in.name.c_str(),
                 in.surfels.size(), report.edges, report.components, build_ms, heap_ms, radix_ms, refined_ms,
-                refined_ms / radix_ms, graph_mb, peakRssMb());
+                refined_ms / radix_ms, graph_mb, build_peak_mb);
   }
 }
 
