@@ -13,12 +13,31 @@ option(SURFELWAVE_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSan
 option(SURFELWAVE_FUZZ "Build libFuzzer targets (needs clang)" OFF)
 option(SURFELWAVE_TESTS "Build tests" ON)
 option(SURFELWAVE_BENCH "Build benchmarks" ON)
+option(SURFELWAVE_PYTHON "Build the Python module (pybind11, numpy; Debian's /usr/bin/python3)" ON)
+if(SURFELWAVE_PYTHON AND (SURFELWAVE_SANITIZE OR SURFELWAVE_FUZZ))
+  message(STATUS "surfelwave: no Python module in a sanitizer or fuzz build (ASan and the interpreter do not mix)")
+  set(SURFELWAVE_PYTHON OFF)
+endif()
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(nanoflann REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(PNG REQUIRED)
 find_package(OpenMP REQUIRED)
+if(SURFELWAVE_PYTHON)
+  # Debian's interpreter, which has numpy (python3-numpy); a pyenv or venv python3 earlier on PATH has not.
+  if(NOT Python3_EXECUTABLE AND EXISTS /usr/bin/python3)
+    set(Python3_EXECUTABLE /usr/bin/python3 CACHE FILEPATH "The interpreter the Python module is built for")
+  endif()
+  find_package(Python3 REQUIRED COMPONENTS Interpreter Development.Module)
+  find_package(pybind11 2.6 CONFIG REQUIRED)
+  execute_process(COMMAND ${Python3_EXECUTABLE} -c "import numpy" RESULT_VARIABLE SURFELWAVE_NUMPY_MISSING OUTPUT_QUIET ERROR_QUIET)
+  if(SURFELWAVE_NUMPY_MISSING)
+    message(FATAL_ERROR "${Python3_EXECUTABLE} cannot import numpy: install python3-numpy (scripts/install-deps.sh), "
+                        "pass -DPython3_EXECUTABLE=/path/to/python3, or configure with -DSURFELWAVE_PYTHON=OFF")
+  endif()
+  message(STATUS "surfelwave: Python module for ${Python3_EXECUTABLE} (${Python3_VERSION})")
+endif()
 
 add_compile_options(-Wall -Wextra -Wpedantic)
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
@@ -95,6 +114,9 @@ install(FILES ${CMAKE_BINARY_DIR}/surfelwave.pc DESTINATION ${CMAKE_INSTALL_LIBD
 
 set(SURFELWAVE_SHARED_DATA "${CMAKE_SOURCE_DIR}/../shared/data" CACHE PATH "Real test models (read, never copied)")
 
+if(SURFELWAVE_PYTHON)
+  add_subdirectory(python)
+endif()
 if(SURFELWAVE_TESTS)
   enable_testing()
   add_subdirectory(tests)

@@ -23,14 +23,14 @@ test: build
 
 # The whole suite again under AddressSanitizer + UndefinedBehaviorSanitizer.
 test-sanitize: deps
-	cmake -S . -B build-sanitize -DCMAKE_BUILD_TYPE=RelWithDebInfo -DSURFELWAVE_SANITIZE=ON -DSURFELWAVE_BENCH=OFF
+	cmake -S . -B build-sanitize -DCMAKE_BUILD_TYPE=RelWithDebInfo -DSURFELWAVE_SANITIZE=ON -DSURFELWAVE_BENCH=OFF -DSURFELWAVE_PYTHON=OFF
 	cmake --build build-sanitize -j $(JOBS)
 	cd build-sanitize && ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 ctest --output-on-failure -j $(JOBS) -E open3d
 
 # libFuzzer on the PLY reader for FUZZ_SECONDS (clang).
 FUZZ_SECONDS ?= 60
 fuzz: deps
-	CXX=clang++ cmake -S . -B build-fuzz -DCMAKE_BUILD_TYPE=RelWithDebInfo -DSURFELWAVE_FUZZ=ON -DSURFELWAVE_TESTS=OFF -DSURFELWAVE_BENCH=OFF
+	CXX=clang++ cmake -S . -B build-fuzz -DCMAKE_BUILD_TYPE=RelWithDebInfo -DSURFELWAVE_FUZZ=ON -DSURFELWAVE_TESTS=OFF -DSURFELWAVE_BENCH=OFF -DSURFELWAVE_PYTHON=OFF
 	cmake --build build-fuzz -j $(JOBS) --target fuzz_ply_reader fuzz_zerotree_decoder fuzz_sfw_decoder
 	@mkdir -p build-fuzz/corpus-ply build-fuzz/corpus-zerotree build-fuzz/corpus-sfw
 	cp fuzz/corpus/ply/* build-fuzz/corpus-ply/

@@ -10,6 +10,7 @@ packages=(
   libomp-dev clang libclang-rt-dev
   python3 python3-numpy python3-open3d
   draco python3-matplotlib
+  pybind11-dev python3-dev python3-pytest python3-dask python3-distributed
 )
 
 missing=()

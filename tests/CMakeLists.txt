@@ -36,3 +36,26 @@ if(PKG_CONFIG_EXECUTABLE)
 else()
   message(WARNING "pkg-config not found: the install_consumer test is not run (scripts/install-deps.sh installs it)")
 endif()
+
+# The README's C++ example (README.md "Use it from C++" shows this file; tests/python/test_readme.py
+# checks that they agree), built against the library and run on a generated model.
+add_executable(compress_example ${CMAKE_SOURCE_DIR}/examples/cpp/compress_example.cpp)
+target_link_libraries(compress_example PRIVATE surfelwave)
+add_test(NAME example_cpp_compress COMMAND compress_example)
+set_tests_properties(example_cpp_compress PROPERTIES TIMEOUT 120 PASS_REGULAR_EXPRESSION "E_RMS .* D2 PSNR")
+
+# The README's code blocks are the example files, character for character (needs no module).
+if(SYSTEM_PYTHON3)
+  add_test(NAME readme_examples_match
+    COMMAND ${SYSTEM_PYTHON3} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/python/test_readme.py)
+  set_tests_properties(readme_examples_match PROPERTIES TIMEOUT 60 ENVIRONMENT "PYTHONDONTWRITEBYTECODE=1")
+endif()
+
+# The Python module against the CLI: same streams, same decoded surfels, same reports; the examples.
+if(SURFELWAVE_PYTHON)
+  add_test(NAME python_pytest
+    COMMAND ${Python3_EXECUTABLE} -m pytest -q -p no:cacheprovider --basetemp=${CMAKE_BINARY_DIR}/pytest-tmp
+            --ignore=${CMAKE_CURRENT_SOURCE_DIR}/python/test_readme.py ${CMAKE_CURRENT_SOURCE_DIR}/python)
+  set_tests_properties(python_pytest PROPERTIES TIMEOUT 300 ENVIRONMENT
+    "PYTHONPATH=$<TARGET_FILE_DIR:surfelwave_python>;PYTHONDONTWRITEBYTECODE=1;SURFELWAVE_CLI=$<TARGET_FILE:surfelwave-cli>;SURFELWAVE_CPP_EXAMPLE=$<TARGET_FILE:compress_example>")
+endif()

@@ -51,3 +51,11 @@ echo "run_consumer: $cxx -std=c++20 -O1 $flags_extra main.cpp $flags"
 # shellcheck disable=SC2086  # the flags are words
 "$cxx" -std=c++20 -O1 $flags_extra "$here/consumer/main.cpp" -o "$work/pkg-config-consumer" $flags
 LD_LIBRARY_PATH="$(dirname "$(dirname "$pc")")${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}" "$work/pkg-config-consumer"
+
+# A build with the Python module installs it where Debian's interpreter finds it under a prefix.
+module=$(find "$prefix" -path '*/dist-packages/surfelwave.*.so' -print -quit)
+if [ -n "$module" ]; then
+  echo "run_consumer: import surfelwave from $(dirname "$module")"
+  PYTHONPATH="$(dirname "$module")" /usr/bin/python3 -c \
+    "import surfelwave; assert surfelwave.__file__.startswith('$prefix'), surfelwave.__file__; print(surfelwave.__version__)"
+fi

@@ -1,0 +1,209 @@
+"""compress / decompress / error from Python against the CLI on the same file and options."""
+import math
+import threading
+
+import numpy as np
+import pytest
+
+import surfelwave
+
+# Options of surfelwave.compress and the same as CLI flags.
+OPTION_SETS = [
+    ({"bytes": 600}, ["--bytes", 600]),
+    ({"bpp": 1.5, "color": False, "frames": "xyz", "refs": 60, "trim_holes": False, "level_offset": -1},
+     ["--bpp", 1.5, "--no-color", "--xyz-details", "--refs", 60, "--no-trim", "--level-offset", -1]),
+    ({"bytes": 900, "frames": "local", "color_weight": 0.3}, ["--bytes", 900, "--local-frames", "--color-weight", 0.3]),
+]
+
+# Keys whose values are timings or process measures, not results.
+UNTIMED = {"ms", "stages", "peak_rss_mb"}
+
+
+def assert_reports_agree(python_report, cli_report):
+    assert set(python_report) == set(cli_report) - {"peak_rss_mb"}
+    if "stages" in cli_report:
+        assert list(python_report["stages"]) == list(cli_report["stages"])
+    for key in set(python_report) - UNTIMED:
+        mine, theirs = python_report[key], cli_report[key]
+        if isinstance(mine, float) or isinstance(theirs, float):
+            assert mine == pytest.approx(theirs, rel=1e-9, abs=1e-12), key  # the CLI prints %.10g
+        else:
+            assert mine == theirs, key
+
+
+@pytest.fixture(scope="module")
+def blob(blob_ply):
+    return surfelwave.read(blob_ply)
+
+
+@pytest.fixture(scope="module")
+def cli_stream(blob_ply, data_dir, cli):
+    """The CLI's stream for the first option set, and its --json report."""
+    out = data_dir / "blob-600.sfw"
+    report = cli("compress", blob_ply, out, *OPTION_SETS[0][1], "--json", json_output=True)
+    return out, report
+
+
+@pytest.mark.parametrize("options,flags", OPTION_SETS[1:], ids=["bpp-xyz-nocolor", "bytes-local"])
+def test_compress_is_byte_identical_to_the_cli(blob, blob_ply, tmp_path, cli, options, flags):
+    out = tmp_path / "cli.sfw"
+    cli_report = cli("compress", blob_ply, out, *flags, "--json", json_output=True)
+    data, report = surfelwave.compress(blob, **options)
+    assert isinstance(data, bytes)
+    assert data == out.read_bytes()
+    assert_reports_agree(report, cli_report)
+
+
+def test_compress_of_arrays_or_of_a_dict_is_the_cli_stream(blob, cli_stream):
+    out, cli_report = cli_stream
+    data, report = surfelwave.compress(blob, bytes=600)
+    assert data == out.read_bytes()
+    assert_reports_agree(report, cli_report)
+    assert len(data) <= 600 and report["bytes"] == len(data)
+    keywords, _ = surfelwave.compress(positions=blob["positions"], normals=blob["normals"], colors=blob["colors"],
+                                      radii=blob["radii"], bytes=600)
+    assert keywords == data
+    # 8-bit colours are read as c / 255, exactly as the PLY reader reads them.
+    as_bytes = dict(blob, colors=np.round(blob["colors"] * 255).astype(np.uint8))
+    assert surfelwave.compress(as_bytes, bytes=600)[0] == data
+
+
+def test_the_stream_does_not_depend_on_the_thread_count(blob, cli_stream):
+    expected = cli_stream[0].read_bytes()
+    assert surfelwave.compress(blob, bytes=600, threads=1)[0] == expected
+    # Two Python threads at once (the GIL is released while the library works).
+    results = [None, None]
+
+    def work(i):
+        results[i] = surfelwave.compress(blob, bytes=600, threads=1)[0]
+
+    threads = [threading.Thread(target=work, args=(i,)) for i in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert results == [expected, expected]
+
+
+def test_rates(blob):
+    n = len(blob["positions"])
+    data, report = surfelwave.compress(blob, bpp=1.0)
+    assert len(data) <= math.floor(1.0 * n / 8) and report["bits_per_surfel"] == pytest.approx(8 * len(data) / n)
+    small, _ = surfelwave.compress(blob, bytes=300)
+    assert len(small) <= 300
+
+
+def test_max_error_finds_a_file_that_meets_it(blob):
+    data, report = surfelwave.compress(blob, max_error=0.01, frames="local")
+    assert report["max_error_met"] and report["e_rms_dbb"] <= 0.01 and report["rate_search_steps"] > 0
+    decoded, _ = surfelwave.decompress(data)
+    assert surfelwave.error(blob, decoded)["e_rms_dbb"] == pytest.approx(report["e_rms_dbb"], rel=1e-12)
+
+
+@pytest.mark.parametrize("max_bytes", [None, 250])
+def test_decompress_gives_what_the_cli_writes(cli_stream, tmp_path, cli, max_bytes):
+    sfw = cli_stream[0]
+    limit = [] if max_bytes is None else ["--max-bytes", max_bytes]
+    cli_report = cli("decompress", sfw, tmp_path / "cli.ply", "--mesh", tmp_path / "mesh.ply", *limit, "--json",
+                     json_output=True)
+    decoded, report = surfelwave.decompress(sfw.read_bytes(), max_bytes=max_bytes)
+    assert_reports_agree(report, cli_report)
+    assert report["truncated"] == (max_bytes is not None)
+
+    # The same file, byte for byte, when written with the same (default) PLY options.
+    surfelwave.write(tmp_path / "python.ply", decoded, faces=False)
+    assert (tmp_path / "python.ply").read_bytes() == (tmp_path / "cli.ply").read_bytes()
+
+    # The same arrays, up to the PLY's types (float normals and radii, 8-bit colour).
+    theirs = surfelwave.read(tmp_path / "cli.ply")
+    assert sorted(theirs) == ["colors", "normals", "positions", "radii"]
+    n = report["surfels_out"]
+    assert decoded["positions"].shape == (n, 3)
+    np.testing.assert_array_equal(decoded["positions"], theirs["positions"])
+    np.testing.assert_array_equal(decoded["normals"].astype(np.float32), theirs["normals"])
+    np.testing.assert_array_equal(decoded["radii"].astype(np.float32), theirs["radii"])
+    np.testing.assert_array_equal(np.round(decoded["colors"] * 255), np.round(theirs["colors"] * 255))
+    mesh = surfelwave.read(tmp_path / "mesh.ply")
+    np.testing.assert_array_equal(decoded["faces"], mesh["faces"])
+    np.testing.assert_array_equal(mesh["positions"], decoded["positions"])
+    assert decoded["faces"].shape[1] == 3 and decoded["faces"].max() < n
+
+
+def test_a_prefix_decodes_to_a_coarser_surface(blob, cli_stream):
+    data = cli_stream[0].read_bytes()
+    full, full_report = surfelwave.decompress(data)
+    prefix, prefix_report = surfelwave.decompress(data, max_bytes=len(data) // 3)
+    assert not full_report["truncated"]  # (not "complete": a rate-limited stream ends inside a bit-plane)
+    assert prefix_report["truncated"] and prefix_report["bytes_read"] == len(data) // 3
+    assert prefix_report["planes_completed"] < full_report["planes_completed"]
+    e_full, e_prefix = surfelwave.error(blob, full), surfelwave.error(blob, prefix)
+    assert e_prefix["e_rms_dbb"] > e_full["e_rms_dbb"]
+    assert e_prefix["d2_psnr"] < e_full["d2_psnr"]
+    # Any object with the buffer protocol decodes the same.
+    same, _ = surfelwave.decompress(memoryview(bytearray(data)), max_bytes=len(data) // 3)
+    np.testing.assert_array_equal(same["positions"], prefix["positions"])
+
+
+def test_decompress_to_a_finer_level(cli_stream):
+    data = cli_stream[0].read_bytes()
+    _, coded = surfelwave.decompress(data)
+    finer, report = surfelwave.decompress(data, level=coded["coded_level"] + 1)
+    assert report["level"] == coded["coded_level"] + 1
+    assert len(finer["positions"]) > coded["surfels_out"]
+
+
+def test_damaged_streams_raise_error_with_the_right_code(cli_stream):
+    data = bytearray(cli_stream[0].read_bytes())
+    with pytest.raises(surfelwave.Error) as e:
+        surfelwave.decompress(b"not a surfelwave stream")
+    assert (e.value.code, e.value.code_name) == (200, "unknown_format")
+    flipped = bytearray(data)
+    flipped[len(data) // 2] ^= 0x10
+    with pytest.raises(surfelwave.Error) as e:
+        surfelwave.decompress(bytes(flipped))
+    assert (e.value.code, e.value.code_name) == (500, "corrupt_stream")
+    newer = bytearray(data)
+    newer[4] = 2  # the format's major version (docs/FORMAT.md)
+    with pytest.raises(surfelwave.Error) as e:
+        surfelwave.decompress(bytes(newer))
+    assert (e.value.code, e.value.code_name) == (501, "newer_version")
+
+
+def test_compress_refuses_what_it_cannot_code(tmp_path):
+    two = surfelwave.generate("two-spheres", count=1200, resolution=32)
+    with pytest.raises(surfelwave.Error) as e:
+        surfelwave.compress(two, bytes=500)
+    assert (e.value.code, e.value.code_name) == (400, "disconnected")
+    with pytest.raises(surfelwave.Error) as e:
+        surfelwave.compress({"positions": np.random.default_rng(1).normal(size=(10, 3))})
+    assert e.value.code_name == "invalid_argument" and "32 surfels" in e.value.message
+
+
+def test_bad_compress_arguments(blob):
+    with pytest.raises(ValueError, match="at most one of bpp=, bytes=, max_error="):
+        surfelwave.compress(blob, bpp=1.0, bytes=100)
+    with pytest.raises(ValueError, match="either a surfels dict or positions="):
+        surfelwave.compress(blob, positions=blob["positions"])
+    with pytest.raises(ValueError, match="frames: expected one of 'auto', 'local', 'xyz', got 'abc'"):
+        surfelwave.compress(blob, frames="abc")
+    with pytest.raises(ValueError, match="threads: must be at least 1"):
+        surfelwave.compress(blob, threads=0)
+    with pytest.raises(TypeError):
+        surfelwave.compress(blob, 100)  # the rate is keyword-only
+    with pytest.raises(TypeError, match="data: expected bytes"):
+        surfelwave.decompress(np.zeros(10, dtype=np.float64))
+
+
+def test_error_agrees_with_the_cli(blob_ply, cli_stream, tmp_path, cli):
+    cli("decompress", cli_stream[0], tmp_path / "dec.ply")
+    cli_report = cli("error", blob_ply, tmp_path / "dec.ply", "--json", json_output=True)
+    ref, test = surfelwave.read(blob_ply), surfelwave.read(tmp_path / "dec.ply")
+    report = surfelwave.error(ref, test, per_point=True)
+    per_point = report.pop("per_point")
+    assert_reports_agree(report, cli_report)
+    assert per_point.shape == (len(test["positions"]),)
+    assert np.all(per_point >= 0) and per_point.max() < 0.1
+    same = surfelwave.error(ref, ref)
+    assert same["e_rms_dbb"] < 1e-5 and same["d1_psnr"] == pytest.approx(999.99)
+    no_color = surfelwave.error(ref, {"positions": ref["positions"], "normals": ref["normals"]})
+    assert no_color["y_psnr"] is None and no_color["yuv_psnr"] is None  # null in the CLI's JSON
