@@ -1,5 +1,5 @@
 // Geodesics: the paper's Table 1 (accuracy on analytic shapes) and Table 2 (graph build time),
-// Dijkstra with a binary heap against a radix heap, and the cost of the refined mode.
+// Dijkstra with a binary heap, a radix heap and Dial's buckets, and the cost of the refined mode.
 // Run: build/bench/geodesic_bench [--quick]   (--quick skips the 1.28M-surfel input)
 #include <algorithm>
 #include <chrono>
@@ -105,9 +105,9 @@ struct Input {
 };
 
 void tableTwo(const std::vector<Input>& inputs) {
-  std::printf("\n## Table 2: graph build (median of 3), one-source runs (median over 11 sources): Dijkstra with a binary heap and a radix heap, refined\n\n");
-  std::printf("| input | surfels | edges | components | graph build ms | Dijkstra heap ms | Dijkstra radix ms | refined ms | refined / radix | graph MB | build peak MB |\n");
-  std::printf("|---|---|---|---|---|---|---|---|---|---|---|\n");
+  std::printf("\n## Table 2: graph build (median of 3), one-source runs (median over 11 sources): Dijkstra with a binary heap, a radix heap and buckets; refined (radix heap)\n\n");
+  std::printf("| input | surfels | edges | components | graph build ms | Dijkstra heap ms | Dijkstra radix ms | Dijkstra buckets ms | refined ms | refined / radix | refined / buckets | graph MB | build peak MB |\n");
+  std::printf("|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
   for (const Input& in : inputs) {
     sw::SurfelGraphReport report;
     const double resident_mb = statusMb("VmRSS");
@@ -120,28 +120,32 @@ void tableTwo(const std::vector<Input>& inputs) {
       continue;
     }
     // One run of each kind from each of 11 spread sources, interleaved so that the machine's
-    // drift hits all three alike; medians.
-    sw::DijkstraSolver heap(*graph, sw::QueueKind::kBinaryHeap), radix(*graph, sw::QueueKind::kRadixHeap);
+    // drift hits all of them alike; medians.
+    sw::DijkstraSolver heap(*graph, sw::QueueKind::kBinaryHeap), radix(*graph, sw::QueueKind::kRadixHeap),
+        buckets(*graph, sw::QueueKind::kBuckets);
     sw::RefinedGeodesicSolver refined(in.surfels, *graph);
     heap.run(0);
     radix.run(0);
+    buckets.run(0);
     refined.run(0);
-    std::vector<double> heap_runs, radix_runs, refined_runs;
+    std::vector<double> heap_runs, radix_runs, bucket_runs, refined_runs;
     for (std::size_t k = 0; k < 11; ++k) {
       const uint32_t source = static_cast<uint32_t>(in.surfels.size() * k / 11);
       heap_runs.push_back(medianMs(1, [&] { heap.run(source); }));
       radix_runs.push_back(medianMs(1, [&] { radix.run(source); }));
+      bucket_runs.push_back(medianMs(1, [&] { buckets.run(source); }));
       refined_runs.push_back(medianMs(1, [&] { refined.run(source); }));
     }
     auto median = [](std::vector<double> v) {
       std::sort(v.begin(), v.end());
       return v[v.size() / 2];
     };
-    const double heap_ms = median(heap_runs), radix_ms = median(radix_runs), refined_ms = median(refined_runs);
+    const double heap_ms = median(heap_runs), radix_ms = median(radix_runs), bucket_ms = median(bucket_runs),
+                 refined_ms = median(refined_runs);
     const double graph_mb = (graph->offsets.size() * 4.0 + graph->targets.size() * 4.0 + graph->weights.size() * 8.0) / 1e6;
-    std::printf("| %s | %zu | %zu | %zu | %.1f | %.1f | %.1f | %.1f | %.2f | %.0f | %.0f |\n", in.name.c_str(),
-                in.surfels.size(), report.edges, report.components, build_ms, heap_ms, radix_ms, refined_ms,
-                refined_ms / radix_ms, graph_mb, build_peak_mb);
+    std::printf("| %s | %zu | %zu | %zu | %.1f | %.1f | %.1f | %.1f | %.1f | %.2f | %.2f | %.0f | %.0f |\n",
+                in.name.c_str(), in.surfels.size(), report.edges, report.components, build_ms, heap_ms, radix_ms,
+                bucket_ms, refined_ms, refined_ms / radix_ms, refined_ms / bucket_ms, graph_mb, build_peak_mb);
   }
 }
 

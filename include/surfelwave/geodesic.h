@@ -58,19 +58,22 @@ Result<SurfelGraph> buildSurfelGraph(const SurfelSet& surfels, const SurfelGraph
 // Connected components: label per vertex in [0, count), numbered by lowest member index.
 std::vector<uint32_t> componentLabels(const SurfelGraph& graph, std::size_t* count = nullptr);
 
-enum class QueueKind { kBinaryHeap, kRadixHeap };
+// kBuckets: Dial's buckets one shortest edge wide (no entry ever moves); used when the edge
+// lengths span less than 4093×, else the radix heap. All give the same distances.
+enum class QueueKind { kBinaryHeap, kRadixHeap, kBuckets };
 
 // Single-source shortest paths on a SurfelGraph, reusing its buffers between runs (no allocation
 // per run once warm). Not thread-safe: use one solver per thread.
 class DijkstraSolver {
  public:
-  explicit DijkstraSolver(const SurfelGraph& graph, QueueKind queue = QueueKind::kRadixHeap);
+  explicit DijkstraSolver(const SurfelGraph& graph, QueueKind queue = QueueKind::kBuckets);
   ~DijkstraSolver();
   DijkstraSolver(DijkstraSolver&&) noexcept;
   DijkstraSolver& operator=(DijkstraSolver&&) noexcept;
 
   // Distances from `source` to every vertex (input units; +inf when unreachable).
-  // Cost O(E + N log N) (heap) or O(E + N·64) (radix heap).
+  // Cost O(E + N log N) (heap), O(E + N·64) (radix heap) or O(E + D/δ) (buckets: D the largest
+  // distance, δ the shortest edge).
   std::span<const double> run(uint32_t source);
   // The last run's distances and predecessor tree (predecessor of the source is itself).
   std::span<const double> distances() const;
@@ -86,7 +89,7 @@ class DijkstraSolver {
 // Rows of distances from each source, as float32, row-major sources.size() × N, computed in
 // parallel (OpenMP); bit-identical to running the sources one by one.
 std::vector<float> distanceRows(const SurfelGraph& graph, std::span<const uint32_t> sources,
-                                QueueKind queue = QueueKind::kRadixHeap);
+                                QueueKind queue = QueueKind::kBuckets);
 
 // Refined geodesics (beyond the paper, whose §7 names this as future work): Dijkstra in which a
 // vertex can also be reached through a triangle of its tangent-plane neighbour fan, by the

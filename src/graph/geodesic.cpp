@@ -1,7 +1,7 @@
 // Single-source shortest paths on the surfel graph (Darom et al. 2006, §2: Dijkstra on the
-// extended SIG). Two queues: a binary heap and a radix heap (Ahuja, Mehlhorn, Orlin, Tarjan 1990)
-// keyed by the bit pattern of the non-negative double distance, which orders like the value.
-// Both use lazy deletion; buffers live in the solver and are reused between runs.
+// extended SIG). Three queues: a binary heap, a radix heap (Ahuja, Mehlhorn, Orlin, Tarjan 1990)
+// keyed by the bit pattern of the non-negative double distance, which orders like the value,
+// and Dial's buckets. All use lazy deletion; buffers live in the solver and are reused between runs.
 #include <algorithm>
 #include <bit>
 #include <cstring>
@@ -19,6 +19,8 @@ struct DijkstraSolver::Impl {
   std::vector<uint32_t> pred;
   BinaryHeapQueue heap;
   RadixHeapQueue radix;
+  BucketQueue buckets;
+  bool use_buckets = false;  // kBuckets and the edge lengths suit them
   uint32_t source = 0;
 
   // A vertex is final when it pops with its current distance: pushes are strictly decreasing
@@ -55,6 +57,10 @@ DijkstraSolver::DijkstraSolver(const SurfelGraph& graph, QueueKind queue) : impl
   const std::size_t n = graph.vertexCount();
   impl_->dist.assign(n, std::numeric_limits<double>::infinity());
   impl_->pred.assign(n, std::numeric_limits<uint32_t>::max());
+  if (queue == QueueKind::kBuckets && !graph.weights.empty()) {
+    const auto [shortest, longest] = std::minmax_element(graph.weights.begin(), graph.weights.end());
+    impl_->use_buckets = impl_->buckets.configure(*shortest, *longest);
+  }
 }
 DijkstraSolver::~DijkstraSolver() = default;
 DijkstraSolver::DijkstraSolver(DijkstraSolver&&) noexcept = default;
@@ -70,6 +76,8 @@ std::span<const double> DijkstraSolver::run(uint32_t source) {
   s.pred[source] = source;
   if (s.kind == QueueKind::kBinaryHeap) {
     s.solve(s.heap);
+  } else if (s.use_buckets) {
+    s.solve(s.buckets);
   } else {
     s.solve(s.radix);
   }

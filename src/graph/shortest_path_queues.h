@@ -75,4 +75,70 @@ class RadixHeapQueue {
   uint64_t last_ = 0;
 };
 
+// Dial's buckets of width δ = the shortest edge (Dial 1969): a vertex whose key lies in the
+// lowest non-empty bucket cannot be improved by another of that bucket (every edge adds ≥ δ), so
+// a bucket is emptied in any order and no entry ever moves. Keys live within the longest edge of
+// the key being scanned, so a ring of 2^k ≥ longest/δ + 3 buckets holds them, with one bit per
+// bucket to find the next non-empty one. Suits graphs whose edge lengths span < 4096×; a
+// rounding that puts a key into the bucket being emptied only reprocesses that vertex.
+class BucketQueue {
+ public:
+  static constexpr std::size_t kMaxBuckets = 4096;
+
+  // False when the lengths do not suit (a zero-length edge, or a span ≥ kMaxBuckets − 3).
+  bool configure(double shortest, double longest) {
+    if (!(shortest > 0.0) || !(longest / shortest < double(kMaxBuckets - 3))) return false;
+    inverse_width_ = 1.0 / shortest;
+    std::size_t count = 64;
+    while (count < static_cast<std::size_t>(longest / shortest) + 3) count *= 2;
+    buckets_.assign(count, {});
+    occupied_.assign(count / 64, 0);
+    return true;
+  }
+  void clear() {
+    for (std::size_t b = 0; b < buckets_.size(); ++b)
+      if (occupied_[b / 64] >> (b % 64) & 1) buckets_[b].clear();
+    std::fill(occupied_.begin(), occupied_.end(), 0);
+    size_ = 0;
+    current_ = 0;
+  }
+  bool empty() const { return size_ == 0; }
+  void push(double key, uint32_t v) {
+    const uint64_t index = static_cast<uint64_t>(key * inverse_width_);
+    const std::size_t b = index & (buckets_.size() - 1);
+    buckets_[b].push_back({key, v});
+    occupied_[b / 64] |= uint64_t{1} << (b % 64);
+    ++size_;
+  }
+  std::pair<double, uint32_t> pop() {
+    std::size_t b = current_;
+    if (buckets_[b].empty()) b = current_ = nextOccupied(b);
+    const std::pair<double, uint32_t> top = buckets_[b].back();
+    buckets_[b].pop_back();
+    if (buckets_[b].empty()) occupied_[b / 64] &= ~(uint64_t{1} << (b % 64));
+    --size_;
+    return top;
+  }
+
+ private:
+  // The first occupied bucket at or after b, cyclically (one exists: the queue is not empty).
+  // After `words` steps the scan is back at b's word with all its bits, the low ones included.
+  std::size_t nextOccupied(std::size_t b) const {
+    const std::size_t words = occupied_.size();
+    std::size_t w = b / 64;
+    uint64_t bits = occupied_[w] & (~uint64_t{0} << (b % 64));
+    for (std::size_t step = 0; bits == 0 && step < words; ++step) {
+      w = (w + 1) % words;
+      bits = occupied_[w];
+    }
+    return w * 64 + static_cast<std::size_t>(std::countr_zero(bits));
+  }
+
+  std::vector<std::vector<std::pair<double, uint32_t>>> buckets_;
+  std::vector<uint64_t> occupied_;
+  double inverse_width_ = 1.0;
+  std::size_t size_ = 0;
+  std::size_t current_ = 0;
+};
+
 }  // namespace surfelwave

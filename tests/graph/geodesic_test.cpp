@@ -179,32 +179,54 @@ TEST(SurfelGraph, RefusesSurfelsWithoutRadii) {
   EXPECT_EQ(g.status().code(), ErrorCode::kMissingProperty);
 }
 
-TEST(Dijkstra, HeapAndRadixHeapAgreeAndPathsAreChainsOfEdges) {
+TEST(Dijkstra, HeapRadixHeapAndBucketsAgreeAndPathsAreChainsOfEdges) {
   const SurfelSet s = analyticSurfels(AnalyticShape::kCylinder, Sampling::kRandom, 5);
   Result<SurfelGraph> g = buildSurfelGraph(s);
   ASSERT_TRUE(g.ok());
-  DijkstraSolver heap(*g, QueueKind::kBinaryHeap), radix(*g, QueueKind::kRadixHeap);
+  DijkstraSolver heap(*g, QueueKind::kBinaryHeap), radix(*g, QueueKind::kRadixHeap), buckets(*g, QueueKind::kBuckets);
   for (uint32_t source : {0u, 17u, 4000u}) {
     std::span<const double> a = heap.run(source);
     std::span<const double> b = radix.run(source);
+    std::span<const double> c = buckets.run(source);
     for (std::size_t i = 0; i < s.size(); ++i) ASSERT_EQ(a[i], b[i]) << i;
-    for (uint32_t target : {1u, 2500u, 5001u}) {
-      const std::vector<uint32_t> path = radix.pathTo(target);
-      ASSERT_GE(path.size(), 2u);
-      EXPECT_EQ(path.front(), source);
-      EXPECT_EQ(path.back(), target);
-      double length = 0;
-      for (std::size_t k = 1; k < path.size(); ++k) {
-        bool edge = false;
-        for (uint32_t e = g->offsets[path[k - 1]]; e < g->offsets[path[k - 1] + 1]; ++e)
-          if (g->targets[e] == path[k]) {
-            length += g->weights[e];
-            edge = true;
-          }
-        ASSERT_TRUE(edge) << "consecutive path vertices must share a graph edge";
+    for (std::size_t i = 0; i < s.size(); ++i) ASSERT_EQ(a[i], c[i]) << i;
+    for (const DijkstraSolver* solver : {&radix, &buckets}) {
+      for (uint32_t target : {1u, 2500u, 5001u}) {
+        const std::vector<uint32_t> path = solver->pathTo(target);
+        ASSERT_GE(path.size(), 2u);
+        EXPECT_EQ(path.front(), source);
+        EXPECT_EQ(path.back(), target);
+        double length = 0;
+        for (std::size_t k = 1; k < path.size(); ++k) {
+          bool edge = false;
+          for (uint32_t e = g->offsets[path[k - 1]]; e < g->offsets[path[k - 1] + 1]; ++e)
+            if (g->targets[e] == path[k]) {
+              length += g->weights[e];
+              edge = true;
+            }
+          ASSERT_TRUE(edge) << "consecutive path vertices must share a graph edge";
+        }
+        EXPECT_DOUBLE_EQ(length, a[target]);
       }
-      EXPECT_DOUBLE_EQ(length, b[target]);
     }
+  }
+}
+
+// Edge lengths spanning 10^4 (beyond the bucket ring) and a zero-length edge (two surfels at one
+// point): the bucket queue is not used, and the distances are still the heap's.
+TEST(Dijkstra, BucketsFallBackWhenEdgeLengthsSpanTooMuch) {
+  SurfelSet s = grid(12, 12, 1.0, 0.75);
+  s.position[5] = s.position[4] + Eigen::Vector3d(1e-4, 0, 0);
+  s.position.push_back(s.position[20]);
+  s.normal.emplace_back(0, 0, 1);
+  s.radius.push_back(0.75);
+  Result<SurfelGraph> g = buildSurfelGraph(s);
+  ASSERT_TRUE(g.ok());
+  DijkstraSolver heap(*g, QueueKind::kBinaryHeap), buckets(*g, QueueKind::kBuckets);
+  for (uint32_t source : {0u, 5u, 144u}) {
+    std::span<const double> a = heap.run(source);
+    std::span<const double> b = buckets.run(source);
+    for (std::size_t i = 0; i < s.size(); ++i) ASSERT_EQ(a[i], b[i]) << i;
   }
 }
 
