@@ -334,27 +334,29 @@ T choice(const std::string& name, const std::string& value, std::initializer_lis
 
 // ---- The functions ----
 
-py::dict pyRead(const std::filesystem::path& file) {
+// What `read(path, &report)` returns, read with the GIL released; the reader's warnings go to
+// Python's warnings.
+template <class Read>
+auto readWarned(const std::filesystem::path& file, Read&& read) {
   const std::string path = file.string();
   sw::ReadReport report;
-  sw::Result<sw::Mesh> mesh = [&] {
+  auto result = [&] {
     py::gil_scoped_release release;
-    return sw::readMesh(path, &report);
+    return read(path, &report);
   }();
-  sw::Mesh m = take(std::move(mesh));
+  auto value = take(std::move(result));
   warnAll(path, report);
+  return value;
+}
+
+py::dict pyRead(const std::filesystem::path& file) {
+  const sw::Mesh m = readWarned(file, [](const std::string& path, sw::ReadReport* report) { return sw::readMesh(path, report); });
   return surfelsToDict(m.vertices, &m.triangles);
 }
 
 py::dict pyLoadSurfels(const std::filesystem::path& file) {
-  const std::string path = file.string();
-  sw::ReadReport report;
-  sw::Result<sw::SurfelSet> surfels = [&] {
-    py::gil_scoped_release release;
-    return sw::loadSurfels(path, &report);
-  }();
-  sw::SurfelSet s = take(std::move(surfels));
-  warnAll(path, report);
+  const sw::SurfelSet s =
+      readWarned(file, [](const std::string& path, sw::ReadReport* report) { return sw::loadSurfels(path, report); });
   return surfelsToDict(s);
 }
 
