@@ -1,7 +1,8 @@
 // Internal: large buffers that fault in as transparent huge pages. A fresh allocation faults in
 // one 4 KiB page at a time, and on a virtual machine each fault costs microseconds: filling a
-// few hundred MB that way took longer than the work done in them (surfel graph of 1.28M
-// surfels: 4.4 s against 2.0 s with huge pages). Advice only: results do not change.
+// few hundred MB that way took longer than the work done in them (the graph build of 1.28M
+// surfels, same code, with huge pages forced on and off: 2.0–2.7 s against 4.4–6.3 s). Advice
+// only: results do not change.
 #pragma once
 
 #include <cstddef>
@@ -14,8 +15,8 @@
 
 namespace surfelwave {
 
-// Reserves room for n elements and, when that is large, asks the kernel for huge pages on it
-// (call before the memory is first written).
+// Asks the kernel for huge pages on v's capacity when that is large (call before the memory is
+// first written).
 template <class T>
 void adviseHuge(std::vector<T>& v) {
 #ifdef __linux__
