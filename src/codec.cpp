@@ -12,8 +12,10 @@
 #include <cstdio>
 
 #include "coding/container.h"
+#include "coding/stream_interleave.h"
 #include "coding/trim_mask.h"
 #include "coding/zerotree.h"
+#include "sphere/color_transfer.h"
 #include "sphere/icosphere.h"
 #include "sphere/resample.h"
 #include "surfelwave/metrics.h"
@@ -289,16 +291,24 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
     lo = lo.cwiseMin(p);
     hi = hi.cwiseMax(p);
   }
+  // `header` describes the channels transformed together: all of them in joint mode, the
+  // geometry alone when colour has a stream of its own (its header is made at the end).
   ContainerHeader header;
   header.surfel_count = uint32_t(n);
   header.center = (0.5 * (lo + hi)).cast<float>();
   header.scale = float((hi - lo).norm());
   if (!(header.scale > 0.0f)) return Status(ErrorCode::kInvalidArgument, "compress: all surfels are at one point");
   const bool with_color = options.color && work.hasColors();
-  header.layout = uint8_t(kLayoutGeometry | (with_color ? kLayoutColor : 0));
-  header.color_weight = float(options.color_weight);
+  const bool split = with_color && !options.joint_color;
+  if (split && !(options.color_share < 1.0))
+    return Status(ErrorCode::kInvalidArgument, "compress: the colour share must be below 1 (negative: automatic)");
+  if (split && !(options.color_importance >= 0.0))
+    return Status(ErrorCode::kInvalidArgument, "compress: the colour importance must not be negative");
+  header.layout = uint8_t(kLayoutGeometry | (with_color && !split ? kLayoutColor : 0));
+  header.color_weight = float(split ? 1.0 : options.color_weight);
   const int channels = header.channels();
-  r.channels = channels;
+  r.channels = with_color ? 6 : 3;
+  r.split_color = split;
 
   clock.begin("map", 0.05);
   Result<SphereMap> map = SphereMap{};
@@ -328,7 +338,7 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
   for (std::size_t i = 0; i < n; ++i) {
     const Eigen::Index row = Eigen::Index(i);
     values.block<1, 3>(row, 0) = ((work.position[i] - center) * inv_scale).transpose();
-    if (with_color) values.block<1, 3>(row, 3) = (work.color[i].cast<double>() * double(header.color_weight)).transpose();
+    if (channels > 3) values.block<1, 3>(row, 3) = (work.color[i].cast<double>() * double(header.color_weight)).transpose();
   }
   ResampleReport resample_report;
   ResampleOptions resample_options;
@@ -353,12 +363,15 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
                       "this one probably has a handle or a tunnel (genus > 0), or is sampled too sparsely for the "
                       "surfel graph to follow it; allow_folds (--allow-folds) codes it anyway, badly");
   }
+  r.header_bytes = containerHeaderSize(r.channels, split);
+  const std::size_t coded_header_bytes = containerHeaderSize(channels);  // of a file of the coded channels alone
   std::vector<uint8_t> trim_block;  // the mask's size (LEB128), its level, then the mask
+  std::vector<uint8_t> kept;        // per grid vertex; empty: all kept
   if (options.trim_holes) {
     const std::vector<uint8_t> far = farFromSurfels(work, surfel_tree, grid_positions, options.trim_factor);
     // The finest mask level whose mask costs at most a share of the coefficient budget: J at
     // 1/64, J − 1 at 1/32, J − 2 at 1/16; else none.
-    const std::size_t budget = limit > containerHeaderSize(channels) ? limit - containerHeaderSize(channels) : 0;
+    const std::size_t budget = limit > r.header_bytes ? limit - r.header_bytes : 0;
     for (const auto& [mask_level, share] : {std::pair{level, 64}, std::pair{level - 1, 32}, std::pair{level - 2, 16}}) {
       if (mask_level < 0 || std::find(far.begin(), far.end(), 1) == far.end()) break;
       const std::vector<uint8_t> trimmed = trimFlags(far, *grid, mask_level);
@@ -371,7 +384,7 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
       }
       trim_block.push_back(uint8_t(mask_level));
       trim_block.insert(trim_block.end(), mask.begin(), mask.end());
-      const std::vector<uint8_t> kept = keptVertices(*grid, mask_level, trimmed);
+      kept = keptVertices(*grid, mask_level, trimmed);
       r.trimmed_vertices = std::size_t(std::count(kept.begin(), kept.end(), 0));
       break;
     }
@@ -394,35 +407,102 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
   transform(options.frames != DetailFrames::kXyz);
 
   clock.begin("code", 0.9);
-  r.header_bytes = containerHeaderSize(channels);
-  if (limit > 0 && limit <= r.header_bytes)
+  if (limit > 0 && limit <= r.header_bytes + trim_block.size() + 2 * kZerotreeHeaderBytes)
     return Status(ErrorCode::kInvalidArgument, "compress: a budget of " + std::to_string(limit) +
                                                    " bytes does not hold the " + std::to_string(r.header_bytes) +
-                                                   "-byte header");
+                                                   "-byte header and the streams' first bytes");
   if (!trim_block.empty()) header.flags |= kFlagTrimMask;
   r.trim_mask_bytes = trim_block.size();
   const CoefficientTree tree = buildCoefficientTree(*grid);
-  // The file of at most `bytes` bytes (0: down to the precision).
-  auto encodeAt = [&](std::size_t bytes) {
+  auto withTrimBlock = [&](const ContainerHeader& h, const std::vector<uint8_t>& coefficient_stream) {
+    std::vector<uint8_t> stream = trim_block;
+    stream.insert(stream.end(), coefficient_stream.begin(), coefficient_stream.end());
+    return writeContainer(h, stream.data(), stream.size());
+  };
+  // The coded channels' stream in at most `budget` bytes (0: down to the precision).
+  auto codedStream = [&](std::size_t budget) {
     ZerotreeEncodeOptions coder;
     coder.lowest_threshold = options.precision;
-    if (bytes > 0) coder.byte_budget = bytes - r.header_bytes - trim_block.size();
+    if (budget > 0) coder.byte_budget = budget;
     ZerotreeStats stats;
-    std::vector<uint8_t> stream = trim_block;
-    const std::vector<uint8_t> coefficient_stream = encodeZerotree(coefficients, tree, coder, &stats);
-    stream.insert(stream.end(), coefficient_stream.begin(), coefficient_stream.end());
-    r.stream_bytes = stream.size();
+    std::vector<uint8_t> stream = encodeZerotree(coefficients, tree, coder, &stats);
     r.planes = stats.planes;
-    return writeContainer(header, stream.data(), stream.size());
+    return stream;
   };
+  // A file of the coded channels alone, of at most `bytes` bytes (0: no limit).
+  auto codedFile = [&](std::size_t bytes) {
+    const std::size_t overhead = coded_header_bytes + trim_block.size();
+    return withTrimBlock(header, codedStream(bytes > 0 ? std::max(bytes, overhead + 8) - overhead : 0));
+  };
+
+  // Split colour: the file of at most `bytes` bytes (0: no limit) with colour share `share`,
+  // given the geometry stream coded for that size. The colour signal is sampled from the input
+  // at the grid positions the decoder gets from the geometry bytes the file will hold.
+  const double color_precision = (0.25 / 255.0) * std::sqrt(48.0 * M_PI / double(grid_positions.size()));
+  auto splitFile = [&](std::size_t bytes, uint16_t share, const std::vector<uint8_t>& geometry) -> Result<std::vector<uint8_t>> {
+    const std::size_t budget = bytes > 0 ? bytes - r.header_bytes - trim_block.size() : 0;
+    const std::size_t geometry_used =
+        budget > 0 ? interleavedCounts(budget, share, geometry.size(), budget).geometry : geometry.size();
+    const std::vector<uint8_t> geometry_file =
+        withTrimBlock(header, std::vector<uint8_t>(geometry.begin(), geometry.begin() + std::ptrdiff_t(geometry_used)));
+    Result<DecodedSurface> decoded = decompress(geometry_file.data(), geometry_file.size());
+    if (!decoded.ok()) return decoded.status();
+    std::vector<Eigen::Vector3d> targets = grid_positions;
+    for (std::size_t v = 0, k = 0; v < targets.size(); ++v)
+      if (kept.empty() || kept[v]) targets[v] = decoded->surfels.position[k++];
+    const std::vector<Eigen::Vector3d> colors = transferColors(work.position, work.color, targets, kept);
+    Eigen::MatrixXd color_signal(Eigen::Index(colors.size()), 3);
+    for (std::size_t v = 0; v < colors.size(); ++v) color_signal.row(Eigen::Index(v)) = colors[v].transpose();
+    ContainerHeader color_header;
+    color_header.layout = kLayoutColor;
+    quantiseKlt(fitKlt(color_signal, wavelet->integrals(level)), color_header);
+    Eigen::MatrixXd color_coefficients = (color_signal.rowwise() - headerMean(color_header)) * color_header.kltBasis();
+    wavelet->forward(color_coefficients);
+    weightCoefficients(*wavelet, false, true, color_coefficients);
+    ZerotreeEncodeOptions coder;
+    coder.lowest_threshold = color_precision;
+    if (budget > 0) coder.byte_budget = budget;
+    const std::vector<uint8_t> color_stream = encodeZerotree(color_coefficients, tree, coder);
+
+    ContainerHeader full = header;
+    full.layout = kLayoutGeometry | kLayoutColor;
+    full.flags |= kFlagSplitColor;
+    full.klt_mean.insert(full.klt_mean.end(), color_header.klt_mean.begin(), color_header.klt_mean.end());
+    full.klt_basis.assign(36, 0);
+    for (int row = 0; row < 3; ++row)
+      for (int col = 0; col < 3; ++col) {
+        full.klt_basis[std::size_t(row * 6 + col)] = header.klt_basis[std::size_t(row * 3 + col)];
+        full.klt_basis[std::size_t((row + 3) * 6 + col + 3)] = color_header.klt_basis[std::size_t(row * 3 + col)];
+      }
+    full.color_share = share;
+    full.geometry_stream_bytes = uint32_t(geometry.size());
+    full.color_stream_bytes = uint32_t(color_stream.size());
+    const std::vector<uint8_t> interleaved =
+        interleaveStreams(geometry, color_stream, share, budget > 0 ? budget : SIZE_MAX);
+    const InterleavedCounts counts = interleavedCounts(interleaved.size(), share, geometry.size(), color_stream.size());
+    r.color_share = shareOf(share);
+    r.geometry_stream_bytes = counts.geometry;
+    r.color_stream_bytes = counts.color;
+    return withTrimBlock(full, interleaved);
+  };
+  const uint16_t fixed_share = quantiseShare(options.color_share >= 0.0 ? options.color_share : 0.25);
+  // The file of at most `bytes` bytes (0: down to the precision), split with the fixed share.
+  auto encodeAt = [&](std::size_t bytes) -> Result<std::vector<uint8_t>> {
+    if (!split) return codedFile(bytes);
+    return splitFile(bytes, fixed_share, codedStream(bytes > 0 ? bytes - r.header_bytes - trim_block.size() : 0));
+  };
+
   if (options.frames == DetailFrames::kAuto) {
     // Local frames gain where the map is good and lose where a crushed part makes the decoder's
     // coarse surface, and so its frames, far from the encoder's: code both ways at the rate (for
-    // max_error at 1 bit per surfel) and keep the closer.
-    const std::size_t trial = limit > 0 ? limit : std::max(r.header_bytes + trim_block.size() + 64, n / 8);
-    Result<double> local_error = surfaceError(work, encodeAt(trial));
+    // max_error at 1 bit per surfel; with split colour, at the geometry's part of it) and keep the closer.
+    std::size_t trial = limit > 0 ? limit : std::max(r.header_bytes + trim_block.size() + 64, n / 8);
+    if (split)
+      trial = coded_header_bytes + trim_block.size() +
+              std::size_t(double(trial - r.header_bytes - trim_block.size()) * (1.0 - shareOf(fixed_share)));
+    Result<double> local_error = surfaceError(work, codedFile(trial));
     transform(false);
-    Result<double> xyz_error = surfaceError(work, encodeAt(trial));
+    Result<double> xyz_error = surfaceError(work, codedFile(trial));
     if (!local_error.ok()) return local_error.status();
     if (!xyz_error.ok()) return xyz_error.status();
     if (*local_error < *xyz_error) transform(true);
@@ -441,32 +521,86 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
       if (!e.ok()) return e.status();
       return e->e_rms;
     };
-    file = encodeAt(0);
+    Result<std::vector<uint8_t>> full_file = encodeAt(0);
+    if (!full_file.ok()) return full_file.status();
+    file = std::move(*full_file);
     Result<double> full_error = errorOf(file);
     if (!full_error.ok()) return full_error.status();
     r.e_rms = *full_error;
     r.max_error_met = *full_error <= options.max_error;
     if (r.max_error_met) {
-      std::size_t hi = file.size(), lo = r.header_bytes + trim_block.size() + 8;
+      std::size_t hi = file.size(), lo = r.header_bytes + trim_block.size() + 2 * kZerotreeHeaderBytes + 8;
       std::vector<uint8_t> best = std::move(file);
+      CompressReport best_report = r;
       while (hi > lo + std::max<std::size_t>(1, lo / 100)) {
         const auto mid = std::size_t(std::sqrt(double(lo) * double(hi)));
-        std::vector<uint8_t> candidate = encodeAt(mid);
-        Result<double> e = errorOf(candidate);
+        Result<std::vector<uint8_t>> candidate = encodeAt(mid);
+        if (!candidate.ok()) return candidate.status();
+        Result<double> e = errorOf(*candidate);
         if (e.ok() && *e <= options.max_error) {
           hi = mid;
-          best = std::move(candidate);
+          best = std::move(*candidate);
           r.e_rms = *e;
+          best_report = r;
         } else {
           lo = mid;
         }
       }
+      r.color_share = best_report.color_share;
+      r.geometry_stream_bytes = best_report.geometry_stream_bytes;
+      r.color_stream_bytes = best_report.color_stream_bytes;
       file = std::move(best);
-      r.stream_bytes = file.size() - r.header_bytes;
     }
+  } else if (split && options.color_share < 0.0 && limit > 0) {
+    // The automatic split: a local search on a ladder of shares from the three fixed ones.
+    clock.begin("color split", 0.92);
+    const std::vector<uint8_t> geometry = codedStream(limit - r.header_bytes - trim_block.size());
+    static constexpr double kLadder[] = {0.02, 0.03, 0.05, 0.07, 0.1, 0.14, 0.18, 0.25, 0.3,
+                                         0.35, 0.42, 0.5,  0.6,  0.7, 0.8, 0.9};
+    constexpr int kRungs = int(sizeof kLadder / sizeof kLadder[0]);
+    std::array<double, kRungs> distortion;
+    distortion.fill(-1.0);
+    int best = -1;
+    auto trial = [&](int rung) -> Status {
+      if (rung < 0 || rung >= kRungs || distortion[std::size_t(rung)] >= 0.0) return Status();
+      Result<std::vector<uint8_t>> candidate = splitFile(limit, quantiseShare(kLadder[rung]), geometry);
+      if (!candidate.ok()) return candidate.status();
+      Result<DecodedSurface> decoded = decompress(candidate->data(), candidate->size());
+      if (!decoded.ok()) return decoded.status();
+      Result<PointMetrics> m = pointMetrics(work, decoded->surfels);
+      if (!m.ok()) return m.status();
+      const double d2 = std::max(m->ref_to_test.d2_mse, m->test_to_ref.d2_mse) / (m->peak * m->peak);
+      const double y = std::max(m->ref_to_test.y_mse, m->test_to_ref.y_mse);
+      distortion[std::size_t(rung)] = d2 + options.color_importance * y;
+      ++r.split_trials;
+      if (best < 0 || distortion[std::size_t(rung)] < distortion[std::size_t(best)]) {
+        best = rung;
+        file = std::move(*candidate);
+        r.split_distortion = distortion[std::size_t(rung)];
+      }
+      return Status();
+    };
+    for (double start : {0.1, 0.25, 0.5})
+      if (Status s = trial(int(std::find(kLadder, kLadder + kRungs, start) - kLadder)); !s.ok()) return s;
+    for (int centre = -1; centre != best;) {
+      centre = best;
+      for (int rung : {centre - 1, centre + 1})
+        if (Status s = trial(rung); !s.ok()) return s;
+    }
+    // The report describes the file kept, not the last one tried.
+    Result<ContainerView> view = readContainer(file.data(), file.size());
+    if (!view.ok()) return view.status();
+    r.color_share = shareOf(view->header.color_share);
+    const InterleavedCounts counts = interleavedCounts(file.size() - r.header_bytes - trim_block.size(), view->header.color_share,
+                                                       view->header.geometry_stream_bytes, view->header.color_stream_bytes);
+    r.geometry_stream_bytes = counts.geometry;
+    r.color_stream_bytes = counts.color;
   } else {
-    file = encodeAt(limit);
+    Result<std::vector<uint8_t>> fixed = encodeAt(limit);
+    if (!fixed.ok()) return fixed.status();
+    file = std::move(*fixed);
   }
+  r.stream_bytes = file.size() - r.header_bytes;
   r.bytes = file.size();
   r.bits_per_surfel = 8.0 * double(file.size()) / double(n);
   clock.finish();
@@ -494,7 +628,7 @@ Result<DecodedSurface> decompress(const uint8_t* data, std::size_t size, const D
   r.level = level;
   r.surfels_in = header.surfel_count;
   r.truncated = view->truncated;
-  r.bytes_read = containerHeaderSize(header.channels()) + view->stream_available;
+  r.bytes_read = containerHeaderSize(header.channels(), (header.flags & kFlagSplitColor) != 0) + view->stream_available;
   const int channels = header.channels();
   const std::shared_ptr<const Icosphere> coded_grid = Icosphere::get(coded_level);
   const uint8_t* stream = view->stream;
@@ -522,7 +656,29 @@ Result<DecodedSurface> decompress(const uint8_t* data, std::size_t size, const D
     stream += used + mask_size;
     stream_size -= used + mask_size;
   }
-  Result<ZerotreeDecoded> decoded = decodeZerotree(stream, stream_size, buildCoefficientTree(*coded_grid), channels);
+  const CoefficientTree tree = buildCoefficientTree(*coded_grid);
+  Result<ZerotreeDecoded> decoded = ZerotreeDecoded{};
+  if (header.flags & kFlagSplitColor) {
+    std::vector<uint8_t> geometry_stream, color_stream;
+    deinterleaveStreams(stream, stream_size, header.color_share, header.geometry_stream_bytes, header.color_stream_bytes,
+                        geometry_stream, color_stream);
+    r.geometry_stream_bytes = geometry_stream.size();
+    r.color_stream_bytes = color_stream.size();
+    decoded = decodeZerotree(geometry_stream.data(), geometry_stream.size(), tree, 3);
+    if (decoded.ok()) {
+      // A prefix without the whole colour stream header decodes to the mean colour.
+      Result<ZerotreeDecoded> color = decodeZerotree(color_stream.data(), color_stream.size(), tree, 3);
+      if (!color.ok() && color.status().code() != ErrorCode::kTruncated) return color.status();
+      Eigen::MatrixXd both(decoded->coefficients.rows(), 6);
+      both.leftCols(3) = decoded->coefficients;
+      both.rightCols(3).setZero();
+      if (color.ok()) both.rightCols(3) = color->coefficients;
+      decoded->coefficients = std::move(both);
+      decoded->complete = decoded->complete && color.ok() && color->complete;
+    }
+  } else {
+    decoded = decodeZerotree(stream, stream_size, tree, channels);
+  }
   if (!decoded.ok()) {
     if (decoded.status().code() == ErrorCode::kTruncated)
       return Status(ErrorCode::kTruncated, "cut before the first coefficient (" + decoded.status().message() + ")");

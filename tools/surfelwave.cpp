@@ -406,6 +406,9 @@ struct CompressArgs {
   double max_error = 0.0;
   std::size_t refs = 100;
   double color_weight = 0.1;
+  double color_share = -1.0;  // < 0: automatic
+  double color_importance = 0.01;
+  bool joint_color = false;
   bool no_color = false;
   int level_offset = 0;
   bool no_trim = false;
@@ -451,6 +454,9 @@ sw::Result<std::vector<uint8_t>> compressToFile(const CompressArgs& a, const sw:
   options.max_error = a.max_error;
   options.color = !a.no_color;
   options.color_weight = a.color_weight;
+  options.color_share = a.color_share;
+  options.color_importance = a.color_importance;
+  options.joint_color = a.joint_color;
   options.level_offset = a.level_offset;
   options.mapping.references = a.refs;
   options.trim_holes = !a.no_trim;
@@ -503,7 +509,13 @@ int runCompress(const CompressArgs& a) {
         .add("flipped_grid_fraction", report.flipped_grid_fraction)
         .add("trimmed_vertices", report.trimmed_vertices)
         .add("trim_mask_bytes", report.trim_mask_bytes)
-        .add("stages", stagesJson(report.stages))
+        .add("split_color", report.split_color);
+    if (report.split_color)
+      j.add("color_share", report.color_share)
+          .add("geometry_stream_bytes", report.geometry_stream_bytes)
+          .add("color_stream_bytes", report.color_stream_bytes)
+          .add("split_trials", report.split_trials);
+    j.add("stages", stagesJson(report.stages))
         .add("ms", ms)
         .add("peak_rss_mb", peakRssMegabytes());
     if (a.max_error > 0.0)
@@ -688,9 +700,12 @@ sw::Result<std::vector<std::filesystem::path>> listBatchInputs(const std::string
 
 // The codec flags a manifest's results depend on: a later run resumes only with the same ones.
 std::string batchOptionsKey(const CompressArgs& a) {
-  char key[256];
-  std::snprintf(key, sizeof key, "bpp=%.15g bytes=%zu refs=%zu color_weight=%.15g color=%d level_offset=%d trim=%d allow_folds=%d",
-                a.bpp, a.bytes, a.refs, a.color_weight, !a.no_color, a.level_offset, !a.no_trim, a.allow_folds);
+  char key[320];
+  std::snprintf(key, sizeof key,
+                "bpp=%.15g bytes=%zu refs=%zu color_weight=%.15g color=%d joint_color=%d color_share=%.15g "
+                "color_importance=%.15g level_offset=%d trim=%d allow_folds=%d",
+                a.bpp, a.bytes, a.refs, a.color_weight, !a.no_color, a.joint_color, a.color_share, a.color_importance,
+                a.level_offset, !a.no_trim, a.allow_folds);
   return key;
 }
 
@@ -970,9 +985,24 @@ std::pair<CLI::Option*, CLI::Option*> addCodecFlags(CLI::App* command, CompressA
                            ->check(CLI::PositiveNumber)
                            ->excludes(bpp);
   command->add_option("--refs", args.refs, "Reference surfels of the spherical map")->default_val(100)->check(CLI::Range(3, 100000));
-  command->add_option("--color-weight", args.color_weight, "Weight of colour (0..1) against geometry (/ d_bb)")
+  CLI::Option* share =
+      command->add_option("--color-share", args.color_share,
+                          "Fraction of the bytes for the colour stream (default: chosen per file, see --color-importance)")
+          ->check(CLI::Range(0.0, 0.99));
+  CLI::Option* importance =
+      command->add_option("--color-importance", args.color_importance,
+                          "Automatic split: minimise D2 MSE / d_bb^2 + this x Y MSE (colours 0..1)")
+          ->default_val(0.01)
+          ->check(CLI::NonNegativeNumber)
+          ->excludes(share);
+  CLI::Option* joint = command->add_flag("--joint-color", args.joint_color,
+                                         "Code x, y, z, r, g, b jointly after one KLT (the paper) instead of two streams")
+                           ->excludes(share)
+                           ->excludes(importance);
+  command->add_option("--color-weight", args.color_weight, "With --joint-color: weight of colour (0..1) against geometry (/ d_bb)")
       ->default_val(0.1)
-      ->check(CLI::PositiveNumber);
+      ->check(CLI::PositiveNumber)
+      ->needs(joint);
   command->add_flag("--no-color", args.no_color, "Code the geometry only");
   command->add_option("--level-offset", args.level_offset, "Grid level relative to the first with more vertices than surfels")
       ->default_val(0)

@@ -33,8 +33,22 @@ struct CompressOptions {
   // CompressReport::max_error_met is false.
   double max_error = 0.0;
   double precision = 1e-7;  // finest coded threshold, in d_bb units (weighted domain)
-  bool color = true;          // code the colour when the input has it
-  double color_weight = 0.1;  // colour (0..1) is coded as color × color_weight against geometry ÷ d_bb
+  bool color = true;  // code the colour when the input has it
+  // Colour is coded as a stream of its own beside the geometry's, the two interleaved so that any
+  // prefix holds both (the paper's §6 "separate coding"). The colour of each grid vertex is taken
+  // from the input surfels nearest to where the decoder puts that vertex at the target rate (as
+  // point-cloud coders recolour their decoded geometry). color_share ≥ 0 (below 1) fixes the
+  // fraction of the coefficient bytes that colour gets; < 0 chooses it per file: the share of a
+  // ladder (0.03 … 0.8, always trying 0.1, 0.25 and 0.5) whose decoded file has the smallest
+  //   D = D2 MSE / p² + color_importance · Y MSE
+  // (pc_error: symmetric, nearest neighbours, p the input's bounding-box diagonal, Y of BT.709
+  // colours in 0..1), about five trial encodes and decodes.
+  double color_share = -1.0;
+  double color_importance = 0.01;
+  // The paper's joint coding instead (§4.1): x, y, z, r, g, b in one KLT and one stream, colour
+  // (0..1) weighted by color_weight against geometry ÷ d_bb.
+  bool joint_color = false;
+  double color_weight = 0.1;
   int level_offset = 0;       // grid level = the first level with more vertices than surfels, plus this
   // Send a coarse mask of the grid regions that lie in the input's holes (farther than
   // trim_factor × the nearest surfel's radius from every surfel); the decoder drops them.
@@ -75,6 +89,12 @@ struct CompressReport {
   std::size_t bytes = 0;
   double bits_per_surfel = 0.0;
   int planes = 0;
+  bool split_color = false;              // colour in a stream of its own
+  double color_share = 0.0;              // its share of the coefficient bytes (as stored: a multiple of 2^-16)
+  std::size_t geometry_stream_bytes = 0; // bytes of each stream in the file
+  std::size_t color_stream_bytes = 0;
+  int split_trials = 0;                  // shares tried by the automatic split
+  double split_distortion = 0.0;         // D of the chosen share (automatic split only)
   double e_rms = 0.0;           // with max_error: E_RMS of the returned file
   bool max_error_met = false;   // with max_error: e_rms ≤ max_error
   int rate_search_steps = 0;    // with max_error: files decoded and measured
@@ -99,6 +119,8 @@ struct DecompressReport {
   bool truncated = false;           // the stream was cut: a coarser surface, the checksum not verified
   bool complete = false;            // every coded bit-plane was decoded
   int planes_completed = 0;
+  std::size_t geometry_stream_bytes = 0;  // with split colour: bytes of each stream decoded
+  std::size_t color_stream_bytes = 0;
   std::size_t trimmed_vertices = 0;  // grid vertices dropped by the hole mask
   std::vector<StageTime> stages;
 };

@@ -1,5 +1,7 @@
 #include "coding/container.h"
 
+#include <algorithm>
+#include <cassert>
 #include <cmath>
 #include <cstring>
 
@@ -60,9 +62,9 @@ Eigen::MatrixXd ContainerHeader::kltBasis() const {
   return basis;
 }
 
-std::size_t containerHeaderSize(int channels) {
-  return kFixedPrefix + 4 + 4 + 12 + 4 + 4 + 4 * std::size_t(channels) + 2 * std::size_t(channels * channels) + 4 + 4 +
-         4;
+std::size_t containerHeaderSize(int channels, bool split_color) {
+  return kFixedPrefix + 4 + 4 + 12 + 4 + 4 + 4 * std::size_t(channels) + 2 * std::size_t(channels * channels) +
+         (split_color ? 10 : 0) + 4 + 4 + 4;
 }
 
 std::vector<uint8_t> writeContainer(ContainerHeader header, const uint8_t* stream, std::size_t stream_size) {
@@ -70,10 +72,11 @@ std::vector<uint8_t> writeContainer(ContainerHeader header, const uint8_t* strea
   assert(c > 0 && header.klt_mean.size() == std::size_t(c) && header.klt_basis.size() == std::size_t(c * c));
   header.stream_size = uint32_t(stream_size);
   header.stream_crc = crc32(stream, stream_size);
-  const std::size_t header_size = containerHeaderSize(c);
-  std::vector<uint8_t> out;
+  const bool split = (header.flags & kFlagSplitColor) != 0;
+  const std::size_t header_size = containerHeaderSize(c, split);
+  if (!split) header.minor = std::min<uint8_t>(header.minor, 1);
+  std::vector<uint8_t> out(kMagic, kMagic + 4);
   out.reserve(header_size + stream_size);
-  out.insert(out.end(), kMagic, kMagic + 4);
   out.push_back(header.major);
   out.push_back(header.minor);
   putU16(out, uint16_t(header_size));
@@ -87,6 +90,11 @@ std::vector<uint8_t> writeContainer(ContainerHeader header, const uint8_t* strea
   putF32(out, header.color_weight);
   for (float m : header.klt_mean) putF32(out, m);
   for (int16_t b : header.klt_basis) putU16(out, uint16_t(b));
+  if (split) {
+    putU16(out, header.color_share);
+    putU32(out, header.geometry_stream_bytes);
+    putU32(out, header.color_stream_bytes);
+  }
   putU32(out, header.stream_size);
   putU32(out, header.stream_crc);
   putU32(out, crc32(out.data(), out.size()));
@@ -128,11 +136,15 @@ Result<ContainerView> readContainer(const uint8_t* data, std::size_t size, const
   if (h.level > kMaxLevel) return corrupt(name, 12, "grid level " + std::to_string(h.level) + " exceeds " + std::to_string(kMaxLevel));
   if ((h.layout & ~(kLayoutGeometry | kLayoutColor)) != 0 || h.layout == 0)
     return corrupt(name, 14, "unknown channel layout " + std::to_string(h.layout));
-  if ((h.flags & ~(kFlagTrimMask | kFlagLocalFrames)) != 0) return corrupt(name, 15, "unknown header flags " + std::to_string(h.flags));
+  if ((h.flags & ~(kFlagTrimMask | kFlagLocalFrames | kFlagSplitColor)) != 0)
+    return corrupt(name, 15, "unknown header flags " + std::to_string(h.flags));
   if (channels != h.channels())
     return corrupt(name, 13, std::to_string(channels) + " channels do not match the layout");
+  const bool split = (h.flags & kFlagSplitColor) != 0;
+  if (split && h.layout != (kLayoutGeometry | kLayoutColor))
+    return corrupt(name, 15, "split colour streams without both geometry and colour channels");
   // Fields a newer minor version appends sit between the known ones and the checksums; skip them.
-  if (header_size < containerHeaderSize(channels))
+  if (header_size < containerHeaderSize(channels, split))
     return corrupt(name, 6, "header size " + std::to_string(header_size) + " is too small for " + std::to_string(channels) + " channels");
   for (int k = 0; k < 3; ++k) h.center[k] = in.f32();
   h.scale = in.f32();
@@ -141,6 +153,11 @@ Result<ContainerView> readContainer(const uint8_t* data, std::size_t size, const
   for (float& m : h.klt_mean) m = in.f32();
   h.klt_basis.resize(std::size_t(channels * channels));
   for (int16_t& b : h.klt_basis) b = int16_t(in.u16());
+  if (split) {
+    h.color_share = in.u16();
+    h.geometry_stream_bytes = in.u32();
+    h.color_stream_bytes = in.u32();
+  }
   if (!h.center.allFinite() || !std::isfinite(h.scale) || !(h.scale > 0) || !std::isfinite(h.color_weight) ||
       !(h.color_weight > 0))
     return corrupt(name, 16, "non-finite or non-positive placement");

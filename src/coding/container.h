@@ -15,14 +15,16 @@
 namespace surfelwave {
 
 inline constexpr uint8_t kFormatMajor = 1;
-inline constexpr uint8_t kFormatMinor = 1;
+inline constexpr uint8_t kFormatMinor = 2;  // files without kFlagSplitColor are written as 1.1
 inline constexpr int kMaxLevel = 10;
 inline constexpr int kMaxChannels = 8;
 
 enum ChannelLayout : uint8_t { kLayoutGeometry = 1, kLayoutColor = 2 };
 // Header flags (version 1.1). kFlagTrimMask: the stream starts with a hole-trimming mask.
 // kFlagLocalFrames: the geometry wavelet coefficients are in local frames (docs/FORMAT.md §4.4).
-enum ContainerFlags : uint8_t { kFlagTrimMask = 1, kFlagLocalFrames = 2 };
+// kFlagSplitColor (1.2): geometry and colour are two zerotree streams, interleaved (§3.2); the
+// header then carries the colour share and the two stream lengths.
+enum ContainerFlags : uint8_t { kFlagTrimMask = 1, kFlagLocalFrames = 2, kFlagSplitColor = 4 };
 
 struct ContainerHeader {
   uint8_t major = kFormatMajor;
@@ -36,6 +38,10 @@ struct ContainerHeader {
   float color_weight = 1.0f;                         // colour is coded as color × color_weight
   std::vector<float> klt_mean;                       // channels
   std::vector<int16_t> klt_basis;                    // channels², row-major, entry × 2^-14
+  // With kFlagSplitColor: the colour share × 2^16 and the lengths of the two interleaved streams.
+  uint16_t color_share = 0;
+  uint32_t geometry_stream_bytes = 0;
+  uint32_t color_stream_bytes = 0;
   uint32_t stream_size = 0;                          // bytes of the complete coefficient stream
   uint32_t stream_crc = 0;                           // CRC-32 of the complete coefficient stream
 
@@ -43,8 +49,9 @@ struct ContainerHeader {
   Eigen::MatrixXd kltBasis() const;  // channels × channels, dequantised
 };
 
-// Bytes of a version-1.0 header with `channels` channels; the stream starts right after it.
-std::size_t containerHeaderSize(int channels);
+// Bytes of a header with `channels` channels (version 1.0/1.1, or 1.2 with split colour streams);
+// the stream starts right after it.
+std::size_t containerHeaderSize(int channels, bool split_color = false);
 
 // header (with stream_size and stream_crc filled in from `stream`) followed by the stream.
 std::vector<uint8_t> writeContainer(ContainerHeader header, const uint8_t* stream, std::size_t stream_size);

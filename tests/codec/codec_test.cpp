@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstring>
 
+#include "blob_fixture.h"
 #include "surfelwave/generate.h"
 #include "sphere/icosphere.h"
 #include "surfelwave/metrics.h"
@@ -16,21 +17,6 @@ namespace surfelwave {
 namespace {
 
 constexpr uint8_t kFlagTrimMaskForTests = 1;  // docs/FORMAT.md: header byte 15, bit 0
-
-// A bumpy coloured genus-0 surface, small enough that the whole codec runs in a second.
-const SurfelSet& blob() {
-  static const SurfelSet surfels = [] {
-    Result<Mesh> mesh = generateMesh("blob", 64);
-    EXPECT_TRUE(mesh.ok());
-    SurfelizeOptions options;
-    options.count = 3000;
-    options.seed = 3;
-    Result<SurfelSet> s = surfelize(*mesh, options);
-    EXPECT_TRUE(s.ok());
-    return *s;
-  }();
-  return surfels;
-}
 
 double diagonal(const SurfelSet& s) {
   Eigen::Vector3d lo = s.position[0], hi = s.position[0];
@@ -68,11 +54,14 @@ double symmetricError(const SurfelSet& original, const SurfelSet& decoded) {
   return std::max(directedRms(original, decoded), directedRms(decoded, original)) / diagonal(original);
 }
 
-std::vector<uint8_t> compressed(std::size_t bytes, bool color = true, DetailFrames frames = DetailFrames::kAuto) {
+std::vector<uint8_t> compressed(std::size_t bytes, bool color = true, DetailFrames frames = DetailFrames::kAuto,
+                                double color_share = -1.0, bool joint_color = false) {
   CompressOptions options;
   options.bytes = bytes;
   options.color = color;
   options.frames = frames;
+  options.color_share = color_share;
+  options.joint_color = joint_color;
   Result<std::vector<uint8_t>> file = compress(blob(), options);
   EXPECT_TRUE(file.ok()) << file.status().toString();
   return file.ok() ? *file : std::vector<uint8_t>{};
@@ -104,18 +93,25 @@ TEST(Codec, ByteBudgetIsMetExactlyAndTheErrorFallsWithRate) {
   EXPECT_LT(previous, 0.001);
 }
 
-// With the frames fixed: the automatic choice may pick differently at another budget.
+// With the frames and the colour split fixed: the automatic choices may differ at another budget.
+// Joint colour: the whole surface is the same. Split colour: the geometry is; the colour is
+// sampled at the geometry each file was made for, so it differs.
 TEST(Codec, APrefixDecodesToTheSameSurfaceAsThatBudget) {
-  for (DetailFrames frames : {DetailFrames::kLocal, DetailFrames::kXyz}) {
-    const std::vector<uint8_t> full = compressed(3200, true, frames);
-    for (std::size_t bytes : {300, 1000}) {
-      const DecodedSurface cut = decoded(full, bytes);
-      const DecodedSurface budget = decoded(compressed(bytes, true, frames));
-      ASSERT_EQ(cut.surfels.size(), budget.surfels.size());
-      for (std::size_t i = 0; i < cut.surfels.size(); ++i)
-        ASSERT_EQ(cut.surfels.position[i], budget.surfels.position[i]) << bytes << " " << i;
+  for (bool joint : {true, false})
+    for (DetailFrames frames : {DetailFrames::kLocal, DetailFrames::kXyz}) {
+      const std::vector<uint8_t> full = compressed(3200, true, frames, 0.3, joint);
+      for (std::size_t bytes : {300, 1000}) {
+        const DecodedSurface cut = decoded(full, bytes);
+        const DecodedSurface budget = decoded(compressed(bytes, true, frames, 0.3, joint));
+        ASSERT_EQ(cut.surfels.size(), budget.surfels.size());
+        for (std::size_t i = 0; i < cut.surfels.size(); ++i) {
+          ASSERT_EQ(cut.surfels.position[i], budget.surfels.position[i]) << joint << " " << bytes << " " << i;
+          if (joint) {
+            ASSERT_EQ(cut.surfels.color[i], budget.surfels.color[i]) << bytes << " " << i;
+          }
+        }
+      }
     }
-  }
 }
 
 TEST(Codec, EveryPrefixDecodesOrFailsCleanly) {
@@ -124,7 +120,7 @@ TEST(Codec, EveryPrefixDecodesOrFailsCleanly) {
     std::vector<uint8_t> prefix(full.begin(), full.begin() + std::ptrdiff_t(cut));  // exact size for ASan
     DecompressReport report;
     Result<DecodedSurface> out = decompress(prefix.data(), prefix.size(), {}, &report);
-    if (cut < 144 + 7) {  // the container header and the zerotree's own
+    if (cut < 154 + 7) {  // the container header (split colour) and the geometry zerotree's own
       ASSERT_FALSE(out.ok()) << cut;
       EXPECT_TRUE(out.status().code() == ErrorCode::kTruncated || out.status().code() == ErrorCode::kEmptyFile);
     } else {

@@ -1,6 +1,8 @@
 // Frozen .sfw files must keep decoding to the same surface: the hashes change only with a format
 // version. 1.0: `surfelwave compress` of a generated ellipsoid at 400 bytes. 1.1: a generated blob
 // (`generate blob --count 3000 --seed 3`, 2,501 surfels with z below 80 % of its height), at 600 bytes: hole mask and local frames.
+// 1.2: `surfelwave compress` of `generate blob --count 3000 --seed 3` at 900 bytes: colour in its own
+// stream (share 0.6, chosen automatically), local frames.
 #include <gtest/gtest.h>
 
 #include <cstring>
@@ -34,7 +36,8 @@ Result<DecodedSurface> decodeFile(const std::string& name, std::size_t size, Dec
   Result<std::string> bytes = readFile(std::string(SURFELWAVE_TEST_DATA) + "/" + name);
   if (!bytes.ok()) return bytes.status();
   EXPECT_EQ(bytes->size(), size);
-  EXPECT_EQ(uint8_t((*bytes)[5]), name.find("v1.0") != std::string::npos ? 0 : 1);  // minor version
+  const int minor = name.find("v1.0") != std::string::npos ? 0 : name.find("v1.1") != std::string::npos ? 1 : 2;
+  EXPECT_EQ(uint8_t((*bytes)[5]), minor);
   return decompress(reinterpret_cast<const uint8_t*>(bytes->data()), bytes->size(), {}, report);
 }
 
@@ -57,6 +60,18 @@ TEST(GoldenStream, Version1_1WithHoleMaskAndLocalFramesDecodesToTheFrozenSurface
   EXPECT_EQ(out->surfels.size() + report.trimmed_vertices, 2562u);
   ASSERT_TRUE(out->surfels.hasColors());
   EXPECT_EQ(surfaceHash(&*out), 0x91e4771abcd6941bull);
+}
+
+TEST(GoldenStream, Version1_2WithSplitColourDecodesToTheFrozenSurface) {
+  DecompressReport report;
+  Result<DecodedSurface> out = decodeFile("golden-v1.2-blob-split-color-900.sfw", 900, &report);
+  ASSERT_TRUE(out.ok()) << out.status().toString();
+  EXPECT_EQ(report.coded_level, 5);
+  EXPECT_EQ(report.geometry_stream_bytes, 300u);
+  EXPECT_EQ(report.color_stream_bytes, 446u);
+  EXPECT_EQ(out->surfels.size(), 10242u);
+  ASSERT_TRUE(out->surfels.hasColors());
+  EXPECT_EQ(surfaceHash(&*out), 0xa369afcf9d8e08e7ull);
 }
 
 }  // namespace

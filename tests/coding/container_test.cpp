@@ -110,6 +110,36 @@ TEST(Container, FlippedBitsAreCaughtByTheChecksums) {
   }
 }
 
+TEST(Container, SplitColourFilesAreVersion1_2AndKeepTheirStreamLengths) {
+  const std::vector<uint8_t> stream = someStream();
+  ContainerHeader h = sixChannelHeader();
+  h.flags = kFlagSplitColor | kFlagLocalFrames;
+  h.color_share = 40000;
+  h.geometry_stream_bytes = 250;
+  h.color_stream_bytes = 123456;  // a budget may cut either stream
+  const std::vector<uint8_t> file = writeContainer(h, stream.data(), stream.size());
+  EXPECT_EQ(containerHeaderSize(6, true), 154u);
+  ASSERT_EQ(file.size(), 154u + stream.size());
+  EXPECT_EQ(file[5], 2);  // minor version
+  Result<ContainerView> view = readContainer(file.data(), file.size());
+  ASSERT_TRUE(view.ok()) << view.status().toString();
+  EXPECT_EQ(view->header.minor, 2);
+  EXPECT_EQ(view->header.flags, h.flags);
+  EXPECT_EQ(view->header.color_share, 40000);
+  EXPECT_EQ(view->header.geometry_stream_bytes, 250u);
+  EXPECT_EQ(view->header.color_stream_bytes, 123456u);
+  EXPECT_EQ(view->header.klt_basis, h.klt_basis);
+  EXPECT_EQ(view->stream_available, stream.size());
+  // Split streams need both geometry and colour channels.
+  h.layout = kLayoutGeometry;
+  h.klt_mean.resize(3);
+  h.klt_basis.resize(9);
+  const std::vector<uint8_t> bad = writeContainer(h, stream.data(), stream.size());
+  Result<ContainerView> refused = readContainer(bad.data(), bad.size());
+  ASSERT_FALSE(refused.ok());
+  EXPECT_EQ(refused.status().code(), ErrorCode::kCorruptStream);
+}
+
 TEST(Container, TheTrimFlagIsKeptAndUnknownFlagsAreRefused) {
   const std::vector<uint8_t> stream = someStream();
   ContainerHeader h = sixChannelHeader();
@@ -118,12 +148,12 @@ TEST(Container, TheTrimFlagIsKeptAndUnknownFlagsAreRefused) {
   Result<ContainerView> view = readContainer(file.data(), file.size());
   ASSERT_TRUE(view.ok()) << view.status().toString();
   EXPECT_EQ(view->header.flags, kFlagTrimMask);
-  h.flags = 4;
+  h.flags = 8;
   const std::vector<uint8_t> unknown = writeContainer(h, stream.data(), stream.size());
   Result<ContainerView> refused = readContainer(unknown.data(), unknown.size(), "f.sfw");
   ASSERT_FALSE(refused.ok());
   EXPECT_EQ(refused.status().code(), ErrorCode::kCorruptStream);
-  EXPECT_NE(refused.status().message().find("unknown header flags 4"), std::string::npos) << refused.status().message();
+  EXPECT_NE(refused.status().message().find("unknown header flags 8"), std::string::npos) << refused.status().message();
 }
 
 TEST(Container, ANewerMajorVersionIsRefusedAndANewerMinorIsRead) {

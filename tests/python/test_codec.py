@@ -12,7 +12,8 @@ OPTION_SETS = [
     ({"bytes": 600}, ["--bytes", 600]),
     ({"bpp": 1.5, "color": False, "frames": "xyz", "refs": 60, "trim_holes": False, "level_offset": -1},
      ["--bpp", 1.5, "--no-color", "--xyz-details", "--refs", 60, "--no-trim", "--level-offset", -1]),
-    ({"bytes": 900, "frames": "local", "color_weight": 0.3}, ["--bytes", 900, "--local-frames", "--color-weight", 0.3]),
+    ({"bytes": 900, "frames": "local", "joint_color": True, "color_weight": 0.3},
+     ["--bytes", 900, "--local-frames", "--joint-color", "--color-weight", 0.3]),
 ]
 
 # Keys whose values are timings or process measures, not results.

@@ -1,0 +1,164 @@
+// Colour in its own stream (issue 7): the split, the automatic share, and what colour costs.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "blob_fixture.h"
+#include "coding/container.h"
+#include "coding/stream_interleave.h"
+#include "surfelwave/codec.h"
+#include "surfelwave/metrics.h"
+
+namespace surfelwave {
+namespace {
+
+std::vector<uint8_t> compressOrFail(const SurfelSet& surfels, CompressOptions options, CompressReport* report = nullptr) {
+  Result<std::vector<uint8_t>> file = compress(surfels, options, report);
+  EXPECT_TRUE(file.ok()) << file.status().toString();
+  return file.ok() ? *file : std::vector<uint8_t>{};
+}
+
+SurfelSet decodeOrFail(const std::vector<uint8_t>& file) {
+  Result<DecodedSurface> out = decompress(file.data(), file.size());
+  EXPECT_TRUE(out.ok()) << out.status().toString();
+  return out.ok() ? out->surfels : SurfelSet{};
+}
+
+// The geometry and colour streams a split file holds.
+std::pair<std::vector<uint8_t>, std::vector<uint8_t>> streamsOf(const std::vector<uint8_t>& file) {
+  Result<ContainerView> view = readContainer(file.data(), file.size());
+  EXPECT_TRUE(view.ok());
+  if (!view.ok()) return {};
+  const ContainerHeader& h = view->header;
+  EXPECT_TRUE(h.flags & kFlagSplitColor);
+  EXPECT_FALSE(h.flags & kFlagTrimMask);  // the blob is closed: the streams start right after the header
+  std::vector<uint8_t> geometry, color;
+  deinterleaveStreams(view->stream, view->stream_available, h.color_share, h.geometry_stream_bytes,
+                      h.color_stream_bytes, geometry, color);
+  return {geometry, color};
+}
+
+// D of the automatic split: D2 MSE / p² + importance · Y MSE, both symmetric.
+double combinedDistortion(const SurfelSet& reference, const SurfelSet& decoded, double importance) {
+  Result<PointMetrics> m = pointMetrics(reference, decoded);
+  EXPECT_TRUE(m.ok());
+  return std::max(m->ref_to_test.d2_mse, m->test_to_ref.d2_mse) / (m->peak * m->peak) +
+         importance * std::max(m->ref_to_test.y_mse, m->test_to_ref.y_mse);
+}
+
+TEST(ColorCodec, ByDefaultColourHasItsOwnStreamAndTheBudgetIsExact) {
+  CompressOptions options;
+  options.bytes = 1600;
+  CompressReport report;
+  const std::vector<uint8_t> file = compressOrFail(blob(), options, &report);
+  EXPECT_EQ(file.size(), 1600u);
+  EXPECT_TRUE(report.split_color);
+  EXPECT_EQ(report.header_bytes, 154u);
+  EXPECT_EQ(report.geometry_stream_bytes + report.color_stream_bytes, 1600u - 154u);
+  EXPECT_GE(report.split_trials, 3);
+  const auto [geometry, color] = streamsOf(file);
+  EXPECT_EQ(geometry.size(), report.geometry_stream_bytes);
+  EXPECT_EQ(color.size(), report.color_stream_bytes);
+  const SurfelSet out = decodeOrFail(file);
+  ASSERT_TRUE(out.hasColors());
+  EXPECT_EQ(out.size(), 10242u);
+}
+
+TEST(ColorCodec, TheAutomaticSplitIsNoWorseThanTheFixedShares) {
+  for (std::size_t bytes : {800, 2400}) {
+    CompressOptions options;
+    options.bytes = bytes;
+    CompressReport report;
+    const SurfelSet automatic = decodeOrFail(compressOrFail(blob(), options, &report));
+    const double chosen = combinedDistortion(blob(), automatic, options.color_importance);
+    EXPECT_DOUBLE_EQ(chosen, report.split_distortion);
+    for (double share : {0.1, 0.25, 0.5}) {
+      options.color_share = share;
+      CompressReport fixed_report;
+      const SurfelSet fixed = decodeOrFail(compressOrFail(blob(), options, &fixed_report));
+      EXPECT_NEAR(fixed_report.color_share, share, 1e-4);
+      EXPECT_LE(chosen, combinedDistortion(blob(), fixed, options.color_importance)) << bytes << " " << share;
+    }
+  }
+}
+
+TEST(ColorCodec, ColourErrorFallsWithRate) {
+  double previous = 0.0;
+  for (std::size_t bytes : {600, 1200, 2400, 4800}) {
+    CompressOptions options;
+    options.bytes = bytes;
+    options.color_share = 0.5;
+    Result<PointMetrics> m = pointMetrics(blob(), decodeOrFail(compressOrFail(blob(), options)));
+    ASSERT_TRUE(m.ok());
+    EXPECT_GT(m->y_psnr, previous) << bytes;
+    previous = m->y_psnr;
+  }
+  EXPECT_GT(previous, 35.0);
+}
+
+TEST(ColorCodec, AConstantColourSpendsAlmostNoColourBits) {
+  SurfelSet flat = blob();
+  for (Eigen::Vector3f& c : flat.color) c = Eigen::Vector3f(0.8f, 0.4f, 0.2f);
+  CompressOptions options;
+  options.bytes = 1600;
+  CompressReport report;
+  const std::vector<uint8_t> file = compressOrFail(flat, options, &report);
+  EXPECT_LE(report.color_stream_bytes, 12u);  // the 7-byte stream header and a few bytes
+  EXPECT_GE(report.geometry_stream_bytes, 1600u - 154u - 12u);
+  const SurfelSet out = decodeOrFail(file);
+  ASSERT_TRUE(out.hasColors());
+  for (const Eigen::Vector3f& c : out.color) ASSERT_LT((c - Eigen::Vector3f(0.8f, 0.4f, 0.2f)).cwiseAbs().maxCoeff(), 1e-4f);
+}
+
+TEST(ColorCodec, AColourOnlyChangeChangesOnlyTheColourStream) {
+  SurfelSet recoloured = blob();
+  for (Eigen::Vector3f& c : recoloured.color) c = Eigen::Vector3f(c.z(), 1.0f - c.y(), c.x());
+  CompressOptions options;
+  options.bytes = 1600;
+  options.color_share = 0.3;  // the automatic share may differ with the colour, and so the geometry's bytes
+  const std::vector<uint8_t> a = compressOrFail(blob(), options), b = compressOrFail(recoloured, options);
+  ASSERT_EQ(a.size(), b.size());
+  const auto [geometry_a, color_a] = streamsOf(a);
+  const auto [geometry_b, color_b] = streamsOf(b);
+  EXPECT_EQ(geometry_a, geometry_b);
+  EXPECT_NE(color_a, color_b);
+  const SurfelSet out_a = decodeOrFail(a), out_b = decodeOrFail(b);
+  ASSERT_EQ(out_a.size(), out_b.size());
+  EXPECT_EQ(out_a.position, out_b.position);
+  EXPECT_NE(out_a.color, out_b.color);
+}
+
+TEST(ColorCodec, GreyInputDecodesGrey) {
+  SurfelSet grey = blob();
+  for (std::size_t i = 0; i < grey.size(); ++i) {
+    const float g = float(0.5 + 0.4 * std::sin(7.0 * grey.position[i].x()) * std::cos(5.0 * grey.position[i].y()));
+    grey.color[i] = Eigen::Vector3f(g, g, g);
+  }
+  CompressOptions options;
+  options.bytes = 2400;
+  const SurfelSet out = decodeOrFail(compressOrFail(grey, options));
+  ASSERT_TRUE(out.hasColors());
+  for (const Eigen::Vector3f& c : out.color) {
+    ASSERT_LT(std::abs(c.x() - c.y()), 1.0f / 255.0f);
+    ASSERT_LT(std::abs(c.y() - c.z()), 1.0f / 255.0f);
+  }
+  Result<PointMetrics> m = pointMetrics(grey, out);
+  ASSERT_TRUE(m.ok());
+  EXPECT_GT(m->y_psnr, 30.0);
+}
+
+TEST(ColorCodec, JointColourIsThePapersSingleStream) {
+  CompressOptions options;
+  options.bytes = 1600;
+  options.joint_color = true;
+  CompressReport report;
+  const std::vector<uint8_t> file = compressOrFail(blob(), options, &report);
+  EXPECT_EQ(file.size(), 1600u);
+  EXPECT_FALSE(report.split_color);
+  EXPECT_EQ(report.header_bytes, 144u);
+  EXPECT_EQ(file[5], 1);  // version 1.1
+  EXPECT_TRUE(decodeOrFail(file).hasColors());
+}
+
+}  // namespace
+}  // namespace surfelwave
