@@ -395,7 +395,7 @@ py::dict pyGenerate(const std::string& shape, std::size_t count, uint64_t seed, 
 py::tuple pyCompress(py::object surfels, py::object positions, py::object normals, py::object colors, py::object radii,
                      std::optional<double> bpp, std::optional<std::size_t> bytes, std::optional<double> max_error,
                      bool color, bool joint_color, double color_weight, std::optional<double> color_share,
-                     double color_importance, std::size_t refs, int level_offset, bool trim_holes,
+                     double color_importance, int color_level_offset, std::size_t refs, int level_offset, bool trim_holes,
                      bool allow_folds, const std::string& frames, py::object sphere, std::optional<int> threads) {
   checkThreads(threads);
   const auto start = std::chrono::steady_clock::now();
@@ -421,6 +421,7 @@ py::tuple pyCompress(py::object surfels, py::object positions, py::object normal
   if (!(color_weight > 0.0)) throw py::value_error("color_weight: must be positive");
   if (color_share && !(*color_share >= 0.0 && *color_share < 1.0)) throw py::value_error("color_share: must be in [0, 1)");
   if (!(color_importance >= 0.0)) throw py::value_error("color_importance: must not be negative");
+  if (color_level_offset < 0 || color_level_offset > 2) throw py::value_error("color_level_offset: must be 0, 1 or 2");
   if (refs < 3) throw py::value_error("refs: must be at least 3");
   options.bits_per_surfel = bpp.value_or(0.0);
   options.bytes = bytes.value_or(0);
@@ -430,6 +431,7 @@ py::tuple pyCompress(py::object surfels, py::object positions, py::object normal
   options.color_weight = color_weight;
   options.color_share = color_share.value_or(-1.0);
   options.color_importance = color_importance;
+  options.color_level_offset = color_level_offset;
   options.level_offset = level_offset;
   options.mapping.references = refs;
   options.trim_holes = trim_holes;
@@ -465,6 +467,7 @@ py::tuple pyCompress(py::object surfels, py::object positions, py::object normal
   r["split_color"] = report.split_color;
   if (report.split_color) {
     r["color_share"] = number(report.color_share);
+    r["color_level"] = report.color_level;
     r["geometry_stream_bytes"] = report.geometry_stream_bytes;
     r["color_stream_bytes"] = report.color_stream_bytes;
     r["split_trials"] = report.split_trials;
@@ -785,10 +788,10 @@ Cost: O(resolution^2 + count log count).)");
   m.def("compress", &pyCompress, "surfels"_a = py::none(), py::kw_only(), "positions"_a = py::none(),
         "normals"_a = py::none(), "colors"_a = py::none(), "radii"_a = py::none(), "bpp"_a = py::none(),
         "bytes"_a = py::none(), "max_error"_a = py::none(), "color"_a = true, "joint_color"_a = false, "color_weight"_a = 0.1,
-        "color_share"_a = py::none(), "color_importance"_a = 0.01, "refs"_a = 100,
+        "color_share"_a = py::none(), "color_importance"_a = 0.01, "color_level_offset"_a = 0, "refs"_a = 100,
         "level_offset"_a = 0, "trim_holes"_a = true, "allow_folds"_a = false, "frames"_a = "auto",
         "sphere"_a = py::none(), "threads"_a = py::none(),
-        R"(compress(surfels=None, *, positions=None, normals=None, colors=None, radii=None, bpp=None, bytes=None, max_error=None, color=True, joint_color=False, color_weight=0.1, color_share=None, color_importance=0.01, refs=100, level_offset=0, trim_holes=True, allow_folds=False, frames="auto", sphere=None, threads=None) -> (bytes, dict)
+        R"(compress(surfels=None, *, positions=None, normals=None, colors=None, radii=None, bpp=None, bytes=None, max_error=None, color=True, joint_color=False, color_weight=0.1, color_share=None, color_importance=0.01, color_level_offset=0, refs=100, level_offset=0, trim_holes=True, allow_folds=False, frames="auto", sphere=None, threads=None) -> (bytes, dict)
 
 Compresses one connected genus-0 surface to a .sfw stream, byte for byte what `surfelwave compress`
 writes for the same surfels and options (the CLI flag of each option: --bpp, --bytes, --max-error,
@@ -803,7 +806,7 @@ Every prefix of the stream decodes (decompress(max_bytes=...)).
 The report has the keys of `compress --json` (surfels_in, level, grid_vertices, channels, bytes,
 header_bytes, bits_per_surfel, planes, mapping_error_rms, folded_fraction, resample_fallback,
 local_frames, flipped_grid_fraction, trimmed_vertices, trim_mask_bytes, split_color (with it
-color_share, geometry_stream_bytes, color_stream_bytes, split_trials), stages {stage: ms}, ms; with
+color_share, color_level, geometry_stream_bytes, color_stream_bytes, split_trials), stages {stage: ms}, ms; with
 max_error also e_rms_dbb, max_error_met, rate_search_steps); not peak_rss_mb.
 Raises surfelwave.Error: invalid_argument (fewer than 32 surfels), disconnected, not_genus_0.
 Cost: dominated by the spherical map, O(refs * N log N); seconds for 10^4 surfels.)");

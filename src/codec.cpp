@@ -263,6 +263,25 @@ void weightCoefficients(const SphericalWavelet& wavelet, bool local_frames, bool
   }
 }
 
+// The decoder's synthesis of decoded coefficients of a level-`coded_level` grid: unweighting, local
+// frames, the inverse wavelet transform, to the signal at `level` (partial synthesis below the
+// coded level, butterfly subdivision above it).
+Eigen::MatrixXd synthesise(Eigen::MatrixXd coded, int coded_level, int level, bool local_frames) {
+  const std::shared_ptr<const SphericalWavelet> wavelet = SphericalWavelet::get(coded_level);
+  weightCoefficients(*wavelet, local_frames, false, coded);
+  if (local_frames) geometryFromLocalFrames(*wavelet, coded);
+  if (level <= coded_level) {
+    wavelet->inverse(coded, level);
+    coded.conservativeResize(Eigen::Index(Icosphere::vertexCount(level)), Eigen::NoChange);
+    return coded;
+  }
+  wavelet->inverse(coded);
+  Eigen::MatrixXd signal = Eigen::MatrixXd::Zero(Eigen::Index(Icosphere::vertexCount(level)), coded.cols());
+  signal.topRows(coded.rows()) = coded;
+  butterflyRefine(*Icosphere::get(level), coded_level, signal);
+  return signal;
+}
+
 Eigen::RowVectorXd headerMean(const ContainerHeader& header) {
   Eigen::RowVectorXd mean(header.channels());
   for (int k = 0; k < header.channels(); ++k) mean[k] = header.klt_mean[std::size_t(k)];
@@ -367,6 +386,8 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
   const std::size_t coded_header_bytes = containerHeaderSize(channels);  // of a file of the coded channels alone
   std::vector<uint8_t> trim_block;  // the mask's size (LEB128), its level, then the mask
   std::vector<uint8_t> kept;        // per grid vertex; empty: all kept
+  std::vector<uint8_t> trimmed_regions;  // the mask: per vertex of level trim_level
+  int trim_level = 0;
   if (options.trim_holes) {
     const std::vector<uint8_t> far = farFromSurfels(work, surfel_tree, grid_positions, options.trim_factor);
     // The finest mask level whose mask costs at most a share of the coefficient budget: J at
@@ -385,6 +406,8 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
       trim_block.push_back(uint8_t(mask_level));
       trim_block.insert(trim_block.end(), mask.begin(), mask.end());
       kept = keptVertices(*grid, mask_level, trimmed);
+      trimmed_regions = trimmed;
+      trim_level = mask_level;
       r.trimmed_vertices = std::size_t(std::count(kept.begin(), kept.end(), 0));
       break;
     }
@@ -436,33 +459,55 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
   };
 
   // Split colour: the file of at most `bytes` bytes (0: no limit) with colour share `share`,
-  // given the geometry stream coded for that size. The colour signal is sampled from the input
-  // at the grid positions the decoder gets from the geometry bytes the file will hold.
-  const double color_precision = (0.25 / 255.0) * std::sqrt(48.0 * M_PI / double(grid_positions.size()));
+  // given the geometry stream coded for that size. The colour signal lives on a grid
+  // color_level_offset levels finer (the decoder subdivides the geometry to it) and is sampled
+  // from the input at the positions the decoder gets from the geometry bytes the file will hold.
+  const int color_level = std::min(level + std::max(options.color_level_offset, 0), kMaxLevel);
+  const std::shared_ptr<const SphericalWavelet> color_wavelet = SphericalWavelet::get(color_level);
+  const std::size_t color_vertices = Icosphere::vertexCount(color_level);
+  CoefficientTree color_tree;
+  std::vector<uint8_t> color_kept;  // empty: all kept
+  std::vector<Eigen::Vector3d> color_fallback_positions;  // of the resampled geometry, for the trimmed vertices
+  if (split) {
+    color_tree = color_level == level ? tree : buildCoefficientTree(*Icosphere::get(color_level));
+    if (!kept.empty()) {
+      color_kept = color_level == level ? kept : keptVertices(*Icosphere::get(color_level), trim_level, trimmed_regions);
+      Eigen::MatrixXd refined = Eigen::MatrixXd::Zero(Eigen::Index(color_vertices), 3);
+      refined.topRows(signal->rows()) = signal->leftCols(3);
+      butterflyRefine(*Icosphere::get(color_level), level, refined);
+      color_fallback_positions.resize(color_vertices);
+      for (std::size_t v = 0; v < color_vertices; ++v)
+        color_fallback_positions[v] = center + double(header.scale) * refined.row(Eigen::Index(v)).transpose();
+    }
+  }
+  const double color_precision = (0.25 / 255.0) * std::sqrt(48.0 * M_PI / double(color_vertices));
   auto splitFile = [&](std::size_t bytes, uint16_t share, const std::vector<uint8_t>& geometry) -> Result<std::vector<uint8_t>> {
     const std::size_t budget = bytes > 0 ? bytes - r.header_bytes - trim_block.size() : 0;
     const std::size_t geometry_used =
         budget > 0 ? interleavedCounts(budget, share, geometry.size(), budget).geometry : geometry.size();
     const std::vector<uint8_t> geometry_file =
         withTrimBlock(header, std::vector<uint8_t>(geometry.begin(), geometry.begin() + std::ptrdiff_t(geometry_used)));
-    Result<DecodedSurface> decoded = decompress(geometry_file.data(), geometry_file.size());
+    DecompressOptions at_color_level;
+    at_color_level.level = color_level;
+    Result<DecodedSurface> decoded = decompress(geometry_file.data(), geometry_file.size(), at_color_level);
     if (!decoded.ok()) return decoded.status();
-    std::vector<Eigen::Vector3d> targets = grid_positions;
-    for (std::size_t v = 0, k = 0; v < targets.size(); ++v)
-      if (kept.empty() || kept[v]) targets[v] = decoded->surfels.position[k++];
-    const std::vector<Eigen::Vector3d> colors = transferColors(work.position, work.color, targets, kept);
+    std::vector<Eigen::Vector3d> targets = color_kept.empty() ? decoded->surfels.position : color_fallback_positions;
+    if (!color_kept.empty())
+      for (std::size_t v = 0, k = 0; v < targets.size(); ++v)
+        if (color_kept[v]) targets[v] = decoded->surfels.position[k++];
+    const std::vector<Eigen::Vector3d> colors = transferColors(work.position, work.color, targets, color_kept);
     Eigen::MatrixXd color_signal(Eigen::Index(colors.size()), 3);
     for (std::size_t v = 0; v < colors.size(); ++v) color_signal.row(Eigen::Index(v)) = colors[v].transpose();
     ContainerHeader color_header;
     color_header.layout = kLayoutColor;
-    quantiseKlt(fitKlt(color_signal, wavelet->integrals(level)), color_header);
+    quantiseKlt(fitKlt(color_signal, color_wavelet->integrals(color_level)), color_header);
     Eigen::MatrixXd color_coefficients = (color_signal.rowwise() - headerMean(color_header)) * color_header.kltBasis();
-    wavelet->forward(color_coefficients);
-    weightCoefficients(*wavelet, false, true, color_coefficients);
+    color_wavelet->forward(color_coefficients);
+    weightCoefficients(*color_wavelet, false, true, color_coefficients);
     ZerotreeEncodeOptions coder;
     coder.lowest_threshold = color_precision;
     if (budget > 0) coder.byte_budget = budget;
-    const std::vector<uint8_t> color_stream = encodeZerotree(color_coefficients, tree, coder);
+    const std::vector<uint8_t> color_stream = encodeZerotree(color_coefficients, color_tree, coder);
 
     ContainerHeader full = header;
     full.layout = kLayoutGeometry | kLayoutColor;
@@ -475,6 +520,8 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
         full.klt_basis[std::size_t((row + 3) * 6 + col + 3)] = color_header.klt_basis[std::size_t(row * 3 + col)];
       }
     full.color_share = share;
+    full.color_level = uint8_t(color_level);
+    r.color_level = color_level;
     full.geometry_stream_bytes = uint32_t(geometry.size());
     full.color_stream_bytes = uint32_t(color_stream.size());
     const std::vector<uint8_t> interleaved =
@@ -620,12 +667,7 @@ Result<DecodedSurface> decompress(const uint8_t* data, std::size_t size, const D
   if (!view.ok()) return view.status();
   const ContainerHeader& header = view->header;
   const int coded_level = header.level;
-  const int level = options.level < 0 ? coded_level : options.level;
-  if (level > kMaxLevel)
-    return Status(ErrorCode::kInvalidArgument, "decompress: level " + std::to_string(level) + " exceeds " +
-                                                   std::to_string(kMaxLevel));
   r.coded_level = coded_level;
-  r.level = level;
   r.surfels_in = header.surfel_count;
   r.truncated = view->truncated;
   r.bytes_read = containerHeaderSize(header.channels(), (header.flags & kFlagSplitColor) != 0) + view->stream_available;
@@ -656,25 +698,30 @@ Result<DecodedSurface> decompress(const uint8_t* data, std::size_t size, const D
     stream += used + mask_size;
     stream_size -= used + mask_size;
   }
-  const CoefficientTree tree = buildCoefficientTree(*coded_grid);
+  const bool split = (header.flags & kFlagSplitColor) != 0;
+  const int color_level = split ? header.color_level : coded_level;
+  const int level = options.level < 0 ? std::max(coded_level, color_level) : options.level;
+  if (level > kMaxLevel)
+    return Status(ErrorCode::kInvalidArgument, "decompress: level " + std::to_string(level) + " exceeds " +
+                                                   std::to_string(kMaxLevel));
+  r.level = level;
   Result<ZerotreeDecoded> decoded = ZerotreeDecoded{};
-  if (header.flags & kFlagSplitColor) {
+  Result<ZerotreeDecoded> color = ZerotreeDecoded{};
+  const CoefficientTree tree = buildCoefficientTree(*coded_grid);
+  if (split) {
     std::vector<uint8_t> geometry_stream, color_stream;
     deinterleaveStreams(stream, stream_size, header.color_share, header.geometry_stream_bytes, header.color_stream_bytes,
                         geometry_stream, color_stream);
     r.geometry_stream_bytes = geometry_stream.size();
     r.color_stream_bytes = color_stream.size();
     decoded = decodeZerotree(geometry_stream.data(), geometry_stream.size(), tree, 3);
-    if (decoded.ok()) {
-      // A prefix without the whole colour stream header decodes to the mean colour.
-      Result<ZerotreeDecoded> color = decodeZerotree(color_stream.data(), color_stream.size(), tree, 3);
-      if (!color.ok() && color.status().code() != ErrorCode::kTruncated) return color.status();
-      Eigen::MatrixXd both(decoded->coefficients.rows(), 6);
-      both.leftCols(3) = decoded->coefficients;
-      both.rightCols(3).setZero();
-      if (color.ok()) both.rightCols(3) = color->coefficients;
-      decoded->coefficients = std::move(both);
-      decoded->complete = decoded->complete && color.ok() && color->complete;
+    // A prefix without the whole colour stream header decodes to the mean colour.
+    const std::shared_ptr<const Icosphere> color_grid = Icosphere::get(color_level);
+    const CoefficientTree color_tree = color_level == coded_level ? CoefficientTree{} : buildCoefficientTree(*color_grid);
+    color = decodeZerotree(color_stream.data(), color_stream.size(), color_level == coded_level ? tree : color_tree, 3);
+    if (!color.ok()) {
+      if (color.status().code() != ErrorCode::kTruncated) return color.status();
+      color = ZerotreeDecoded{Eigen::MatrixXd::Zero(Eigen::Index(Icosphere::vertexCount(color_level)), 3)};
     }
   } else {
     decoded = decodeZerotree(stream, stream_size, tree, channels);
@@ -684,24 +731,16 @@ Result<DecodedSurface> decompress(const uint8_t* data, std::size_t size, const D
       return Status(ErrorCode::kTruncated, "cut before the first coefficient (" + decoded.status().message() + ")");
     return decoded.status();
   }
-  r.complete = decoded->complete;
+  r.complete = decoded->complete && (!split || color->complete);
   r.planes_completed = decoded->planes_completed;
 
   clock.begin("transform", 0.5);
-  const std::shared_ptr<const SphericalWavelet> coded_wavelet = SphericalWavelet::get(coded_level);
-  Eigen::MatrixXd& coded = decoded->coefficients;
   const bool local_frames = (header.flags & kFlagLocalFrames) != 0;
-  weightCoefficients(*coded_wavelet, local_frames, false, coded);
-  if (local_frames) geometryFromLocalFrames(*coded_wavelet, coded);
-  Eigen::MatrixXd signal;
-  if (level <= coded_level) {
-    coded_wavelet->inverse(coded, level);
-    signal = coded.topRows(Eigen::Index(Icosphere::vertexCount(level)));
-  } else {
-    coded_wavelet->inverse(coded);
-    signal = Eigen::MatrixXd::Zero(Eigen::Index(Icosphere::vertexCount(level)), channels);
-    signal.topRows(coded.rows()) = coded;
-    butterflyRefine(*Icosphere::get(level), coded_level, signal);
+  Eigen::MatrixXd signal = synthesise(std::move(decoded->coefficients), coded_level, level, local_frames);
+  if (split) {
+    const Eigen::MatrixXd color_signal = synthesise(std::move(color->coefficients), color_level, level, false);
+    signal.conservativeResize(Eigen::NoChange, 6);
+    signal.rightCols(3) = color_signal;
   }
   const Eigen::MatrixXd inverse_basis = header.kltBasis().fullPivLu().inverse();
   signal = (signal * inverse_basis).rowwise() + headerMean(header);

@@ -408,6 +408,7 @@ struct CompressArgs {
   double color_weight = 0.1;
   double color_share = -1.0;  // < 0: automatic
   double color_importance = 0.01;
+  int color_level_offset = 0;
   bool joint_color = false;
   bool no_color = false;
   int level_offset = 0;
@@ -456,6 +457,7 @@ sw::Result<std::vector<uint8_t>> compressToFile(const CompressArgs& a, const sw:
   options.color_weight = a.color_weight;
   options.color_share = a.color_share;
   options.color_importance = a.color_importance;
+  options.color_level_offset = a.color_level_offset;
   options.joint_color = a.joint_color;
   options.level_offset = a.level_offset;
   options.mapping.references = a.refs;
@@ -512,6 +514,7 @@ int runCompress(const CompressArgs& a) {
         .add("split_color", report.split_color);
     if (report.split_color)
       j.add("color_share", report.color_share)
+          .add("color_level", report.color_level)
           .add("geometry_stream_bytes", report.geometry_stream_bytes)
           .add("color_stream_bytes", report.color_stream_bytes)
           .add("split_trials", report.split_trials);
@@ -703,9 +706,9 @@ std::string batchOptionsKey(const CompressArgs& a) {
   char key[320];
   std::snprintf(key, sizeof key,
                 "bpp=%.15g bytes=%zu refs=%zu color_weight=%.15g color=%d joint_color=%d color_share=%.15g "
-                "color_importance=%.15g level_offset=%d trim=%d allow_folds=%d",
+                "color_importance=%.15g color_level_offset=%d level_offset=%d trim=%d allow_folds=%d",
                 a.bpp, a.bytes, a.refs, a.color_weight, !a.no_color, a.joint_color, a.color_share, a.color_importance,
-                a.level_offset, !a.no_trim, a.allow_folds);
+                a.color_level_offset, a.level_offset, !a.no_trim, a.allow_folds);
   return key;
 }
 
@@ -995,10 +998,15 @@ std::pair<CLI::Option*, CLI::Option*> addCodecFlags(CLI::App* command, CompressA
           ->default_val(0.01)
           ->check(CLI::NonNegativeNumber)
           ->excludes(share);
+  CLI::Option* color_level = command->add_option("--color-level-offset", args.color_level_offset,
+                                                  "Colour grid this many levels finer than the geometry's (4x the decoded surfels per level)")
+                                  ->default_val(0)
+                                  ->check(CLI::Range(0, 2));
   CLI::Option* joint = command->add_flag("--joint-color", args.joint_color,
                                          "Code x, y, z, r, g, b jointly after one KLT (the paper) instead of two streams")
                            ->excludes(share)
-                           ->excludes(importance);
+                           ->excludes(importance)
+                           ->excludes(color_level);
   command->add_option("--color-weight", args.color_weight, "With --joint-color: weight of colour (0..1) against geometry (/ d_bb)")
       ->default_val(0.1)
       ->check(CLI::PositiveNumber)

@@ -45,6 +45,12 @@ struct CompressOptions {
   // colours in 0..1), about five trial encodes and decodes.
   double color_share = -1.0;
   double color_importance = 0.01;
+  // The colour's grid is this many levels finer than the geometry's (the decoder subdivides the
+  // geometry to it, and gives 4× the surfels per level). On Spot surfelized at 60k, 1 raised
+  // Y-PSNR at 4 and 8 bpp (33.3 → 35.2, 34.5 → 40.9 dB) and lowered it at 2 bpp (31.1 → 29.8),
+  // lowered D2 PSNR by 1.6–10.8 dB (the subdivided vertices carry no coded detail), and took 5×
+  // as long to compress.
+  int color_level_offset = 0;
   // The paper's joint coding instead (§4.1): x, y, z, r, g, b in one KLT and one stream, colour
   // (0..1) weighted by color_weight against geometry ÷ d_bb.
   bool joint_color = false;
@@ -90,6 +96,7 @@ struct CompressReport {
   double bits_per_surfel = 0.0;
   int planes = 0;
   bool split_color = false;              // colour in a stream of its own
+  int color_level = 0;                   // its grid level (the decoded surface's)
   double color_share = 0.0;              // its share of the coefficient bytes (as stored: a multiple of 2^-16)
   std::size_t geometry_stream_bytes = 0; // bytes of each stream in the file
   std::size_t color_stream_bytes = 0;

@@ -64,7 +64,7 @@ Eigen::MatrixXd ContainerHeader::kltBasis() const {
 
 std::size_t containerHeaderSize(int channels, bool split_color) {
   return kFixedPrefix + 4 + 4 + 12 + 4 + 4 + 4 * std::size_t(channels) + 2 * std::size_t(channels * channels) +
-         (split_color ? 10 : 0) + 4 + 4 + 4;
+         (split_color ? 11 : 0) + 4 + 4 + 4;
 }
 
 std::vector<uint8_t> writeContainer(ContainerHeader header, const uint8_t* stream, std::size_t stream_size) {
@@ -92,6 +92,7 @@ std::vector<uint8_t> writeContainer(ContainerHeader header, const uint8_t* strea
   for (int16_t b : header.klt_basis) putU16(out, uint16_t(b));
   if (split) {
     putU16(out, header.color_share);
+    out.push_back(header.color_level);
     putU32(out, header.geometry_stream_bytes);
     putU32(out, header.color_stream_bytes);
   }
@@ -155,6 +156,10 @@ Result<ContainerView> readContainer(const uint8_t* data, std::size_t size, const
   for (int16_t& b : h.klt_basis) b = int16_t(in.u16());
   if (split) {
     h.color_share = in.u16();
+    h.color_level = in.u8();
+    if (h.color_level < h.level || h.color_level > kMaxLevel)
+      return corrupt(name, header_size - 21, "colour grid level " + std::to_string(h.color_level) + " outside " +
+                                                 std::to_string(h.level) + ".." + std::to_string(kMaxLevel));
     h.geometry_stream_bytes = in.u32();
     h.color_stream_bytes = in.u32();
   }

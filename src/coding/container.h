@@ -38,8 +38,10 @@ struct ContainerHeader {
   float color_weight = 1.0f;                         // colour is coded as color × color_weight
   std::vector<float> klt_mean;                       // channels
   std::vector<int16_t> klt_basis;                    // channels², row-major, entry × 2^-14
-  // With kFlagSplitColor: the colour share × 2^16 and the lengths of the two interleaved streams.
+  // With kFlagSplitColor: the colour share × 2^16, the colour's grid level (≥ level: colour may be
+  // sampled finer than the geometry), and the lengths of the two interleaved streams.
   uint16_t color_share = 0;
+  uint8_t color_level = 0;
   uint32_t geometry_stream_bytes = 0;
   uint32_t color_stream_bytes = 0;
   uint32_t stream_size = 0;                          // bytes of the complete coefficient stream

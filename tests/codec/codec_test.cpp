@@ -120,7 +120,7 @@ TEST(Codec, EveryPrefixDecodesOrFailsCleanly) {
     std::vector<uint8_t> prefix(full.begin(), full.begin() + std::ptrdiff_t(cut));  // exact size for ASan
     DecompressReport report;
     Result<DecodedSurface> out = decompress(prefix.data(), prefix.size(), {}, &report);
-    if (cut < 154 + 7) {  // the container header (split colour) and the geometry zerotree's own
+    if (cut < 155 + 7) {  // the container header (split colour) and the geometry zerotree's own
       ASSERT_FALSE(out.ok()) << cut;
       EXPECT_TRUE(out.status().code() == ErrorCode::kTruncated || out.status().code() == ErrorCode::kEmptyFile);
     } else {

@@ -53,8 +53,8 @@ TEST(ColorCodec, ByDefaultColourHasItsOwnStreamAndTheBudgetIsExact) {
   const std::vector<uint8_t> file = compressOrFail(blob(), options, &report);
   EXPECT_EQ(file.size(), 1600u);
   EXPECT_TRUE(report.split_color);
-  EXPECT_EQ(report.header_bytes, 154u);
-  EXPECT_EQ(report.geometry_stream_bytes + report.color_stream_bytes, 1600u - 154u);
+  EXPECT_EQ(report.header_bytes, 155u);
+  EXPECT_EQ(report.geometry_stream_bytes + report.color_stream_bytes, 1600u - 155u);
   EXPECT_GE(report.split_trials, 3);
   const auto [geometry, color] = streamsOf(file);
   EXPECT_EQ(geometry.size(), report.geometry_stream_bytes);
@@ -104,7 +104,7 @@ TEST(ColorCodec, AConstantColourSpendsAlmostNoColourBits) {
   CompressReport report;
   const std::vector<uint8_t> file = compressOrFail(flat, options, &report);
   EXPECT_LE(report.color_stream_bytes, 12u);  // the 7-byte stream header and a few bytes
-  EXPECT_GE(report.geometry_stream_bytes, 1600u - 154u - 12u);
+  EXPECT_GE(report.geometry_stream_bytes, 1600u - 155u - 12u);
   const SurfelSet out = decodeOrFail(file);
   ASSERT_TRUE(out.hasColors());
   for (const Eigen::Vector3f& c : out.color) ASSERT_LT((c - Eigen::Vector3f(0.8f, 0.4f, 0.2f)).cwiseAbs().maxCoeff(), 1e-4f);
@@ -145,6 +145,28 @@ TEST(ColorCodec, GreyInputDecodesGrey) {
   Result<PointMetrics> m = pointMetrics(grey, out);
   ASSERT_TRUE(m.ok());
   EXPECT_GT(m->y_psnr, 30.0);
+}
+
+TEST(ColorCodec, AFinerColourGridSubdividesTheSameGeometry) {
+  CompressOptions options;
+  options.bytes = 1600;
+  options.color_share = 0.4;
+  CompressReport coarse_report, fine_report;
+  const SurfelSet coarse = decodeOrFail(compressOrFail(blob(), options, &coarse_report));
+  options.color_level_offset = 1;
+  const std::vector<uint8_t> fine_file = compressOrFail(blob(), options, &fine_report);
+  const SurfelSet fine = decodeOrFail(fine_file);
+  EXPECT_EQ(coarse_report.color_level, 5);
+  EXPECT_EQ(fine_report.color_level, 6);
+  EXPECT_EQ(streamsOf(fine_file).first.size(), coarse_report.geometry_stream_bytes);
+  ASSERT_EQ(coarse.size(), 10242u);
+  ASSERT_EQ(fine.size(), 40962u);
+  // The geometry stream is the same: the level-5 vertices stay where they were.
+  for (std::size_t v = 0; v < coarse.size(); ++v) ASSERT_LT((coarse.position[v] - fine.position[v]).norm(), 1e-12) << v;
+  Result<PointMetrics> coarse_metrics = pointMetrics(blob(), coarse), fine_metrics = pointMetrics(blob(), fine);
+  ASSERT_TRUE(coarse_metrics.ok() && fine_metrics.ok());
+  EXPECT_GT(fine_metrics->y_psnr, 30.0);
+  EXPECT_GT(coarse_metrics->y_psnr, 30.0);
 }
 
 TEST(ColorCodec, JointColourIsThePapersSingleStream) {

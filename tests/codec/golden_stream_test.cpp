@@ -68,10 +68,10 @@ TEST(GoldenStream, Version1_2WithSplitColourDecodesToTheFrozenSurface) {
   ASSERT_TRUE(out.ok()) << out.status().toString();
   EXPECT_EQ(report.coded_level, 5);
   EXPECT_EQ(report.geometry_stream_bytes, 300u);
-  EXPECT_EQ(report.color_stream_bytes, 446u);
+  EXPECT_EQ(report.color_stream_bytes, 445u);
   EXPECT_EQ(out->surfels.size(), 10242u);
   ASSERT_TRUE(out->surfels.hasColors());
-  EXPECT_EQ(surfaceHash(&*out), 0xa369afcf9d8e08e7ull);
+  EXPECT_EQ(surfaceHash(&*out), 0xf70675743605da9eull);
 }
 
 }  // namespace

@@ -115,21 +115,28 @@ TEST(Container, SplitColourFilesAreVersion1_2AndKeepTheirStreamLengths) {
   ContainerHeader h = sixChannelHeader();
   h.flags = kFlagSplitColor | kFlagLocalFrames;
   h.color_share = 40000;
+  h.color_level = 8;
   h.geometry_stream_bytes = 250;
   h.color_stream_bytes = 123456;  // a budget may cut either stream
   const std::vector<uint8_t> file = writeContainer(h, stream.data(), stream.size());
-  EXPECT_EQ(containerHeaderSize(6, true), 154u);
-  ASSERT_EQ(file.size(), 154u + stream.size());
+  EXPECT_EQ(containerHeaderSize(6, true), 155u);
+  ASSERT_EQ(file.size(), 155u + stream.size());
   EXPECT_EQ(file[5], 2);  // minor version
   Result<ContainerView> view = readContainer(file.data(), file.size());
   ASSERT_TRUE(view.ok()) << view.status().toString();
   EXPECT_EQ(view->header.minor, 2);
   EXPECT_EQ(view->header.flags, h.flags);
   EXPECT_EQ(view->header.color_share, 40000);
+  EXPECT_EQ(view->header.color_level, 8);
   EXPECT_EQ(view->header.geometry_stream_bytes, 250u);
   EXPECT_EQ(view->header.color_stream_bytes, 123456u);
   EXPECT_EQ(view->header.klt_basis, h.klt_basis);
   EXPECT_EQ(view->stream_available, stream.size());
+  // The colour grid is never coarser than the geometry's.
+  h.color_level = 6;
+  const std::vector<uint8_t> coarse = writeContainer(h, stream.data(), stream.size());
+  EXPECT_EQ(readContainer(coarse.data(), coarse.size()).status().code(), ErrorCode::kCorruptStream);
+  h.color_level = 8;
   // Split streams need both geometry and colour channels.
   h.layout = kLayoutGeometry;
   h.klt_mean.resize(3);
