@@ -545,6 +545,10 @@ py::dict pyError(py::object reference, py::object test, std::optional<double> pe
   r["hausdorff_dbb"] = number(points.hausdorff / d_bb);
   r["y_psnr"] = number(points.y_psnr);
   r["yuv_psnr"] = number(points.yuv_psnr);
+  r["y_psnr_ref_to_test"] = number(points.y_psnr_ref_to_test);
+  r["y_psnr_test_to_ref"] = number(points.y_psnr_test_to_ref);
+  r["yuv_psnr_ref_to_test"] = number(points.yuv_psnr_ref_to_test);
+  r["yuv_psnr_test_to_ref"] = number(points.yuv_psnr_test_to_ref);
   r["peak"] = number(points.peak);
   r["d_bb"] = number(d_bb);
   r["mls_ref_to_test"] = number(mls.ref_to_test);

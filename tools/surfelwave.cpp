@@ -630,6 +630,10 @@ int runError(const ErrorArgs& a) {
         .add("hausdorff_dbb", points.hausdorff / d_bb)
         .add("y_psnr", points.y_psnr)
         .add("yuv_psnr", points.yuv_psnr)
+        .add("y_psnr_ref_to_test", points.y_psnr_ref_to_test)
+        .add("y_psnr_test_to_ref", points.y_psnr_test_to_ref)
+        .add("yuv_psnr_ref_to_test", points.yuv_psnr_ref_to_test)
+        .add("yuv_psnr_test_to_ref", points.yuv_psnr_test_to_ref)
         .add("peak", points.peak)
         .add("d_bb", d_bb)
         .add("mls_ref_to_test", mls.ref_to_test)
@@ -648,10 +652,14 @@ int runError(const ErrorArgs& a) {
   std::fprintf(stderr, "  D2 PSNR       %.2f dB  (peak %.6g, MSE %.6g)\n", points.d2_psnr, points.peak,
                std::max(points.ref_to_test.d2_mse, points.test_to_ref.d2_mse));
   std::fprintf(stderr, "  Hausdorff     %.6g  (%.6g d_bb)\n", points.hausdorff, points.hausdorff / d_bb);
-  if (points.has_color)
-    std::fprintf(stderr, "  Y-PSNR        %.2f dB  (YUV %.2f dB)\n", points.y_psnr, points.yuv_psnr);
-  else
+  if (points.has_color) {
+    std::fprintf(stderr, "  Y-PSNR        %.2f dB  (BT.709; ref->test %.2f, test->ref %.2f)\n", points.y_psnr,
+                 points.y_psnr_ref_to_test, points.y_psnr_test_to_ref);
+    std::fprintf(stderr, "  YUV PSNR      %.2f dB  ((6 Y + U + V) / 8; ref->test %.2f, test->ref %.2f)\n", points.yuv_psnr,
+                 points.yuv_psnr_ref_to_test, points.yuv_psnr_test_to_ref);
+  } else {
     std::fprintf(stderr, "  Y-PSNR        -  (%s has no colour)\n", ref->hasColors() ? "the test" : "the reference");
+  }
   if (mls.not_converged || mls.isolated)
     std::fprintf(stderr, "  MLS           %zu projections not converged, %zu with no sample within 3h\n",
                  mls.not_converged, mls.isolated);

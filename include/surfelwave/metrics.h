@@ -47,6 +47,8 @@ struct PointMetrics {
   double hausdorff = 0.0;  // sqrt(max of hausdorff2 both ways), input units
   double y_psnr = 0.0;     // 10·log10(1 / max(Y MSE both ways)), dB, at most kPsnrCap; NaN unless both have colour
   double yuv_psnr = 0.0;   // (6·PSNR_Y + PSNR_U + PSNR_V) / 8, each from its symmetric (max) MSE; NaN likewise
+  double y_psnr_ref_to_test = 0.0, y_psnr_test_to_ref = 0.0;      // the same from one direction's MSE
+  double yuv_psnr_ref_to_test = 0.0, yuv_psnr_test_to_ref = 0.0;  // (the symmetric value is the smaller)
   bool has_color = false;  // both sets have colour
   NormalSource reference_normals = NormalSource::kGiven;  // used for test → reference D2
   NormalSource test_normals = NormalSource::kGiven;       // used for reference → test D2

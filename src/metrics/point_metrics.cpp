@@ -153,12 +153,17 @@ Result<PointMetrics> pointMetrics(const SurfelSet& reference, const SurfelSet& t
   m.d2_psnr = geometryPsnr(std::max(a.d2_mse, b.d2_mse), m.peak);
   m.hausdorff = std::sqrt(std::max(a.hausdorff2, b.hausdorff2));
   m.has_color = reference.hasColors() && test.hasColors();
+  auto yuv = [](double y, double u, double v) { return (6.0 * colourPsnr(y) + colourPsnr(u) + colourPsnr(v)) / 8.0; };
   if (m.has_color) {
     m.y_psnr = colourPsnr(std::max(a.y_mse, b.y_mse));
-    const double u = colourPsnr(std::max(a.u_mse, b.u_mse)), v = colourPsnr(std::max(a.v_mse, b.v_mse));
-    m.yuv_psnr = (6.0 * m.y_psnr + u + v) / 8.0;
+    m.yuv_psnr = yuv(std::max(a.y_mse, b.y_mse), std::max(a.u_mse, b.u_mse), std::max(a.v_mse, b.v_mse));
+    m.y_psnr_ref_to_test = colourPsnr(a.y_mse);
+    m.y_psnr_test_to_ref = colourPsnr(b.y_mse);
+    m.yuv_psnr_ref_to_test = yuv(a.y_mse, a.u_mse, a.v_mse);
+    m.yuv_psnr_test_to_ref = yuv(b.y_mse, b.u_mse, b.v_mse);
   } else {
-    m.y_psnr = m.yuv_psnr = std::numeric_limits<double>::quiet_NaN();
+    m.y_psnr = m.yuv_psnr = m.y_psnr_ref_to_test = m.y_psnr_test_to_ref = m.yuv_psnr_ref_to_test =
+        m.yuv_psnr_test_to_ref = std::numeric_limits<double>::quiet_NaN();
   }
   return m;
 }

@@ -112,6 +112,28 @@ TEST(PointMetrics, TangentialShiftOnADensePlaneHasNoD2) {
   EXPECT_EQ(m->d2_psnr, kPsnrCap);
 }
 
+TEST(PointMetrics, ColourPsnrIsGivenBothWaysAndTheSymmetricOneIsTheWorse) {
+  SurfelSet ref = planeGrid(10, 0.1);
+  ref.color.resize(ref.size());
+  for (std::size_t i = 0; i < ref.size(); ++i) ref.color[i] = Eigen::Vector3f::Constant(i % 2 ? 0.25f : 0.75f);
+  // The test is every other reference point: each of its points finds itself, while half the
+  // reference points find a neighbour of the other colour.
+  SurfelSet test;
+  for (std::size_t i = 0; i < ref.size(); i += 2) {
+    test.position.push_back(ref.position[i]);
+    test.normal.push_back(ref.normal[i]);
+    test.color.push_back(ref.color[i]);
+  }
+  Result<PointMetrics> m = pointMetrics(ref, test);
+  ASSERT_TRUE(m.ok());
+  EXPECT_EQ(m->y_psnr_test_to_ref, kPsnrCap);
+  EXPECT_EQ(m->yuv_psnr_test_to_ref, kPsnrCap);
+  EXPECT_LT(m->y_psnr_ref_to_test, 20.0);
+  EXPECT_NEAR(m->y_psnr_ref_to_test, 10.0 * std::log10(1.0 / m->ref_to_test.y_mse), 1e-9);
+  EXPECT_EQ(m->y_psnr, m->y_psnr_ref_to_test);
+  EXPECT_EQ(m->yuv_psnr, m->yuv_psnr_ref_to_test);
+}
+
 TEST(PointMetrics, ShiftedColoursGiveTheHandComputedYuvMse) {
   SurfelSet ref = planeGrid(10, 0.1);
   ref.color.assign(ref.size(), Eigen::Vector3f(0.25f, 0.5f, 0.75f));
