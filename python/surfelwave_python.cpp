@@ -831,8 +831,9 @@ surfelwave.Error (corrupt_stream, truncated, newer_version, ...). Cost: O(grid v
 
 The error of `test` (e.g. decoded surfels) against `reference`, as `surfelwave error --json`:
 e_rms_dbb (the paper's MLS surface error, d_bb units), d1_psnr, d2_psnr (pc_error, dB, peak = the
-reference's box diagonal unless given, input units), hausdorff_dbb, y_psnr and yuv_psnr (dB; None unless
-both have colours), peak, d_bb, mls_ref_to_test and mls_test_to_ref (input units), ms. per_point=True adds
+reference's box diagonal unless given, input units), hausdorff_dbb, y_psnr and yuv_psnr (dB, the
+symmetric values) and y_psnr_ref_to_test, y_psnr_test_to_ref, yuv_psnr_ref_to_test, yuv_psnr_test_to_ref
+(each way; all None unless both have colours), peak, d_bb, mls_ref_to_test and mls_test_to_ref (input units), ms. per_point=True adds
 "per_point": (M,) MLS distance of each test surfel, d_bb units (what `error --per-point` writes).
 Needs normals on both sets. Cost: k-d trees and MLS projections, O((N + M) log(N + M)).)");
 

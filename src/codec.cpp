@@ -415,17 +415,33 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
 
   clock.begin("transform", 0.85);
   const std::shared_ptr<const SphericalWavelet> wavelet = SphericalWavelet::get(level);
-  Eigen::MatrixXd coefficients;
-  // The KLT and the weighted coefficients with or without local frames.
+  // The KLT and the weighted coefficients with or without local frames, each computed once.
+  struct Transformed {
+    bool ready = false;
+    std::vector<float> mean;
+    std::vector<int16_t> basis;
+    Eigen::MatrixXd coefficients;
+  };
+  std::array<Transformed, 2> transformed;  // [0] x, y, z details, [1] local frames
+  const Eigen::MatrixXd* coefficients = nullptr;
   auto transform = [&](bool local_frames) {
+    Transformed& t = transformed[local_frames];
+    if (!t.ready) {
+      quantiseKlt(local_frames ? kltWithGeometryInPlace(*signal, wavelet->integrals(level))
+                               : fitKlt(*signal, wavelet->integrals(level)),
+                  header);
+      t.mean = header.klt_mean;
+      t.basis = header.klt_basis;
+      t.coefficients = (signal->rowwise() - headerMean(header)) * header.kltBasis();
+      wavelet->forward(t.coefficients);
+      if (local_frames) geometryToLocalFrames(*wavelet, t.coefficients);
+      weightCoefficients(*wavelet, local_frames, true, t.coefficients);
+      t.ready = true;
+    }
     header.flags = uint8_t(local_frames ? header.flags | kFlagLocalFrames : header.flags & ~kFlagLocalFrames);
-    quantiseKlt(local_frames ? kltWithGeometryInPlace(*signal, wavelet->integrals(level))
-                             : fitKlt(*signal, wavelet->integrals(level)),
-                header);
-    coefficients = (signal->rowwise() - headerMean(header)) * header.kltBasis();
-    wavelet->forward(coefficients);
-    if (local_frames) geometryToLocalFrames(*wavelet, coefficients);
-    weightCoefficients(*wavelet, local_frames, true, coefficients);
+    header.klt_mean = t.mean;
+    header.klt_basis = t.basis;
+    coefficients = &t.coefficients;
   };
   transform(options.frames != DetailFrames::kXyz);
 
@@ -448,7 +464,7 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
     coder.lowest_threshold = options.precision;
     if (budget > 0) coder.byte_budget = budget;
     ZerotreeStats stats;
-    std::vector<uint8_t> stream = encodeZerotree(coefficients, tree, coder, &stats);
+    std::vector<uint8_t> stream = encodeZerotree(*coefficients, tree, coder, &stats);
     r.planes = stats.planes;
     return stream;
   };
@@ -539,22 +555,31 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
     return splitFile(bytes, fixed_share, codedStream(bytes > 0 ? bytes - r.header_bytes - trim_block.size() : 0));
   };
 
-  if (options.frames == DetailFrames::kAuto) {
-    // Local frames gain where the map is good and lose where a crushed part makes the decoder's
-    // coarse surface, and so its frames, far from the encoder's: code both ways at the rate (for
-    // max_error at 1 bit per surfel; with split colour, at the geometry's part of it) and keep the closer.
-    std::size_t trial = limit > 0 ? limit : std::max(r.header_bytes + trim_block.size() + 64, n / 8);
-    if (split)
-      trial = coded_header_bytes + trim_block.size() +
-              std::size_t(double(trial - r.header_bytes - trim_block.size()) * (1.0 - shareOf(fixed_share)));
+  // Local frames gain where the map is good and lose where a crushed part makes the decoder's
+  // coarse surface, and so its frames, far from the encoder's: with DetailFrames::kAuto, code
+  // the coded channels both ways at `trial` bytes and keep the closer.
+  auto chooseFrames = [&](std::size_t trial) -> Status {
+    if (options.frames != DetailFrames::kAuto) return Status();
+    transform(true);
     Result<double> local_error = surfaceError(work, codedFile(trial));
     transform(false);
     Result<double> xyz_error = surfaceError(work, codedFile(trial));
     if (!local_error.ok()) return local_error.status();
     if (!xyz_error.ok()) return xyz_error.status();
-    if (*local_error < *xyz_error) transform(true);
-  }
-  r.local_frames = (header.flags & kFlagLocalFrames) != 0;
+    transform(*local_error < *xyz_error);
+    return Status();
+  };
+  // The trial size: the rate (for max_error 1 bit per surfel); with split colour, the geometry's
+  // part of it at that share.
+  auto framesTrial = [&](uint16_t share) {
+    const std::size_t trial = limit > 0 ? limit : std::max(r.header_bytes + trim_block.size() + 64, n / 8);
+    if (!split) return trial;
+    return coded_header_bytes + trim_block.size() +
+           std::size_t(double(trial - r.header_bytes - trim_block.size()) * (1.0 - shareOf(share)));
+  };
+  const bool automatic_split = split && options.color_share < 0.0 && limit > 0 && !(options.max_error > 0.0);
+  if (!automatic_split)
+    if (Status s = chooseFrames(framesTrial(fixed_share)); !s.ok()) return s;
   std::vector<uint8_t> file;
   if (options.max_error > 0.0) {
     // The embedded stream makes every size a valid file: bisect the size (in log steps of 1 %)
@@ -598,10 +623,11 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
       r.color_stream_bytes = best_report.color_stream_bytes;
       file = std::move(best);
     }
-  } else if (split && options.color_share < 0.0 && limit > 0) {
-    // The automatic split: a local search on a ladder of shares from the three fixed ones.
+  } else if (automatic_split) {
+    // The automatic split: a local search on a ladder of shares from the three fixed ones. Each
+    // candidate is the file --color-share would give (frames chosen at its geometry's size).
     clock.begin("color split", 0.92);
-    const std::vector<uint8_t> geometry = codedStream(limit - r.header_bytes - trim_block.size());
+    const std::size_t budget = limit - r.header_bytes - trim_block.size();
     static constexpr double kLadder[] = {0.02, 0.03, 0.05, 0.07, 0.1, 0.14, 0.18, 0.25, 0.3,
                                          0.35, 0.42, 0.5,  0.6,  0.7, 0.8, 0.9};
     constexpr int kRungs = int(sizeof kLadder / sizeof kLadder[0]);
@@ -610,7 +636,9 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
     int best = -1;
     auto trial = [&](int rung) -> Status {
       if (rung < 0 || rung >= kRungs || distortion[std::size_t(rung)] >= 0.0) return Status();
-      Result<std::vector<uint8_t>> candidate = splitFile(limit, quantiseShare(kLadder[rung]), geometry);
+      const uint16_t share = quantiseShare(kLadder[rung]);
+      if (Status s = chooseFrames(framesTrial(share)); !s.ok()) return s;
+      Result<std::vector<uint8_t>> candidate = splitFile(limit, share, codedStream(budget));
       if (!candidate.ok()) return candidate.status();
       Result<DecodedSurface> decoded = decompress(candidate->data(), candidate->size());
       if (!decoded.ok()) return decoded.status();
@@ -638,6 +666,7 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
     Result<ContainerView> view = readContainer(file.data(), file.size());
     if (!view.ok()) return view.status();
     r.color_share = shareOf(view->header.color_share);
+    header.flags = view->header.flags;
     const InterleavedCounts counts = interleavedCounts(file.size() - r.header_bytes - trim_block.size(), view->header.color_share,
                                                        view->header.geometry_stream_bytes, view->header.color_stream_bytes);
     r.geometry_stream_bytes = counts.geometry;
@@ -647,6 +676,7 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
     if (!fixed.ok()) return fixed.status();
     file = std::move(*fixed);
   }
+  r.local_frames = (header.flags & kFlagLocalFrames) != 0;
   r.stream_bytes = file.size() - r.header_bytes;
   r.bytes = file.size();
   r.bits_per_surfel = 8.0 * double(file.size()) / double(n);

@@ -527,6 +527,10 @@ int runCompress(const CompressArgs& a) {
   } else {
     std::fprintf(stderr, "surfelwave: %zu surfels -> %zu bytes (%.4f bits per surfel, grid level %d), %.0f ms\n",
                  report.surfels_in, report.bytes, report.bits_per_surfel, report.level, ms);
+    if (report.split_color)
+      std::fprintf(stderr, "surfelwave: colour stream %zu bytes, geometry %zu (colour share %.3f%s)\n",
+                   report.color_stream_bytes, report.geometry_stream_bytes, report.color_share,
+                   report.split_trials > 0 ? ", chosen" : "");
   }
   return 0;
 }

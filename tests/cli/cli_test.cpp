@@ -205,5 +205,24 @@ TEST(Cli, CompressExplainsASurfaceThatIsNotGenusZero) {
             0);
 }
 
+TEST(Cli, CompressColourFlagsChooseTheSplitOrTheJointStream) {
+  const fs::path in = scratch() / "colour-blob.ply";
+  ASSERT_EQ(run("generate blob " + in.string() + " --count 2000 --seed 5").exit_code, 0);
+  const std::string out = (scratch() / "colour-blob.sfw").string();
+  CliRun r = run("compress " + in.string() + " " + out + " --bytes 900 --color-share 0.3 --json");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  for (const char* key : {"\"split_color\": true", "\"color_share\": 0.3", "\"color_level\": 4", "\"split_trials\": 0",
+                          "\"header_bytes\": 155", "\"bytes\": 900"})
+    EXPECT_NE(r.out.find(key), std::string::npos) << key << " in " << r.out;
+  r = run("compress " + in.string() + " " + out + " --bytes 900 --joint-color --color-weight 0.2 --json");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("\"split_color\": false"), std::string::npos) << r.out;
+  EXPECT_EQ(r.out.find("color_share"), std::string::npos) << r.out;
+  // The joint stream's weight means nothing to split streams, and the two modes exclude each other.
+  EXPECT_EQ(run("compress " + in.string() + " " + out + " --bytes 900 --color-weight 0.2").exit_code, 2);
+  EXPECT_EQ(run("compress " + in.string() + " " + out + " --bytes 900 --joint-color --color-share 0.3").exit_code, 2);
+  EXPECT_EQ(run("compress " + in.string() + " " + out + " --bytes 900 --color-share 1").exit_code, 2);
+}
+
 }  // namespace
 }  // namespace surfelwave
