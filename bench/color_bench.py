@@ -16,9 +16,11 @@ stdout, progress to stderr. A failure of one run is recorded (column `error`) an
   bench/color_bench.py [--build build] [--out build/color] [--counts 60000,100000] [--modes ...]
                        [--rates ...] [--color-importance 0.01] [--no-draco] [--quick]
 """
-import argparse, csv, json, math, os, subprocess, sys, time
+import argparse, csv, json, math, os, sys, time
 
 import numpy as np
+
+from rd_bench import read_ply_vertices, run
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 DATA = os.path.normpath(os.path.join(HERE, '..', '..', 'shared', 'data'))
@@ -39,16 +41,6 @@ RENDER_MODE, RENDER_RATES = 'auto', [0.5, 1, 4]
 VIEWS = {'spot': '135,20', 'chameleon': '90,20'}  # AZIMUTH,ELEVATION showing the face and the texture
 TARGETS = [(2, 31.9), (4, 32.6), (8, 43.0)]  # Spot 60k auto: Y-PSNR at <= bpp must reach dB
 LOSSLESS_DB = 999  # `error` caps an exact match's PSNR at 999.99
-PLY_TYPES = {'float': 'f4', 'float32': 'f4', 'double': 'f8', 'float64': 'f8', 'uchar': 'u1', 'uint8': 'u1',
-             'char': 'i1', 'int8': 'i1', 'short': 'i2', 'int16': 'i2', 'ushort': 'u2', 'uint16': 'u2',
-             'int': 'i4', 'int32': 'i4', 'uint': 'u4', 'uint32': 'u4'}
-
-
-def run(args, **kw):
-    done = subprocess.run(args, capture_output=True, text=True, **kw)
-    if done.returncode != 0:
-        raise RuntimeError(f"{' '.join(args)} failed ({done.returncode}): {done.stderr.strip()}")
-    return done.stdout
 
 
 def log(*args):
@@ -59,28 +51,6 @@ def reason(err):
     """A failed run's exit code and stderr on one line (without the command)."""
     text = str(err).split(' failed ', 1)[-1].replace('Run with --help for more information.', '')
     return ' '.join(text.split())
-
-
-def read_ply_vertices(path):
-    """The vertex element of a binary PLY (what our tools write) as a numpy structured array."""
-    with open(path, 'rb') as f:
-        props, count, fmt, in_vertex = [], 0, None, False
-        while True:
-            line = f.readline().decode('ascii', 'replace').split()
-            if not line:
-                continue
-            if line[0] == 'format':
-                fmt = line[1]
-            elif line[0] == 'element':
-                in_vertex = line[1] == 'vertex'
-                count = int(line[2]) if in_vertex else count
-            elif line[0] == 'property' and in_vertex:
-                props.append((line[-1], PLY_TYPES[line[1]]))
-            elif line[0] == 'end_header':
-                break
-        endian = '<' if fmt == 'binary_little_endian' else '>'
-        dtype = np.dtype([(n, endian + t) for n, t in props])
-        return np.frombuffer(f.read(dtype.itemsize * count), dtype=dtype, count=count)
 
 
 def write_draco_ply(path, v):

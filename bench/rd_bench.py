@@ -36,11 +36,13 @@ def run(args, **kw):
     return done.stdout
 
 
-def read_ply_positions(path):
-    """x, y, z of a binary little-endian or ASCII PLY vertex element (what our tools write)."""
-    types = {'float': 'f4', 'float32': 'f4', 'double': 'f8', 'float64': 'f8', 'uchar': 'u1', 'uint8': 'u1',
+PLY_TYPES = {'float': 'f4', 'float32': 'f4', 'double': 'f8', 'float64': 'f8', 'uchar': 'u1', 'uint8': 'u1',
              'char': 'i1', 'int8': 'i1', 'short': 'i2', 'int16': 'i2', 'ushort': 'u2', 'uint16': 'u2',
              'int': 'i4', 'int32': 'i4', 'uint': 'u4', 'uint32': 'u4'}
+
+
+def read_ply_vertices(path):
+    """The vertex element of a binary or ASCII PLY (what our tools write) as a numpy structured array."""
     with open(path, 'rb') as f:
         props, count, fmt, in_vertex = [], 0, None, False
         while True:
@@ -51,20 +53,26 @@ def read_ply_positions(path):
                 fmt = line[1]
             elif line[0] == 'element':
                 in_vertex = line[1] == 'vertex'
-                if in_vertex:
-                    count = int(line[2])
+                count = int(line[2]) if in_vertex else count
             elif line[0] == 'property' and in_vertex:
-                props.append((line[-1], types[line[1]]))
+                props.append((line[-1], PLY_TYPES[line[1]]))
             elif line[0] == 'end_header':
                 break
         if fmt == 'ascii':
-            rows = np.loadtxt(f, max_rows=count, usecols=range(len(props)))
-            names = [p[0] for p in props]
-            return rows[:, [names.index('x'), names.index('y'), names.index('z')]]
+            rows = np.loadtxt(f, max_rows=count, usecols=range(len(props)), ndmin=2)
+            v = np.empty(count, dtype=[(n, t) for n, t in props])
+            for k, (n, _) in enumerate(props):
+                v[n] = rows[:, k]
+            return v
         endian = '<' if fmt == 'binary_little_endian' else '>'
         dtype = np.dtype([(n, endian + t) for n, t in props])
-        v = np.frombuffer(f.read(dtype.itemsize * count), dtype=dtype, count=count)
-        return np.stack([v['x'], v['y'], v['z']], axis=1).astype(np.float64)
+        return np.frombuffer(f.read(dtype.itemsize * count), dtype=dtype, count=count)
+
+
+def read_ply_positions(path):
+    """x, y, z of a PLY's vertices, float64 (N, 3)."""
+    v = read_ply_vertices(path)
+    return np.stack([v['x'], v['y'], v['z']], axis=1).astype(np.float64)
 
 
 def write_ply_positions(path, p):
