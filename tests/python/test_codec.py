@@ -14,6 +14,8 @@ OPTION_SETS = [
      ["--bpp", 1.5, "--no-color", "--xyz-details", "--refs", 60, "--no-trim", "--level-offset", -1]),
     ({"bytes": 900, "frames": "local", "joint_color": True, "color_weight": 0.3},
      ["--bytes", 900, "--local-frames", "--joint-color", "--color-weight", 0.3]),
+    ({"bytes": 800, "color_share": 0.4, "color_level_offset": 1}, ["--bytes", 800, "--color-share", 0.4, "--color-level-offset", 1]),
+    ({"bytes": 700, "color_importance": 0.1}, ["--bytes", 700, "--color-importance", 0.1]),
 ]
 
 # Keys whose values are timings or process measures, not results.
@@ -45,7 +47,7 @@ def cli_stream(blob_ply, data_dir, cli):
     return out, report
 
 
-@pytest.mark.parametrize("options,flags", OPTION_SETS[1:], ids=["bpp-xyz-nocolor", "bytes-local"])
+@pytest.mark.parametrize("options,flags", OPTION_SETS[1:], ids=["bpp-xyz-nocolor", "bytes-local-joint", "share-fine", "importance"])
 def test_compress_is_byte_identical_to_the_cli(blob, blob_ply, tmp_path, cli, options, flags):
     out = tmp_path / "cli.sfw"
     cli_report = cli("compress", blob_ply, out, *flags, "--json", json_output=True)
