@@ -580,6 +580,21 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
   const bool automatic_split = split && options.color_share < 0.0 && limit > 0 && !(options.max_error > 0.0);
   if (!automatic_split)
     if (Status s = chooseFrames(framesTrial(fixed_share)); !s.ok()) return s;
+  // What the report says of one candidate file, kept while other candidates are tried.
+  struct Candidate {
+    bool local_frames = false;
+    double color_share = 0.0;
+    std::size_t geometry_stream_bytes = 0, color_stream_bytes = 0;
+  };
+  auto describe = [&] {
+    return Candidate{(header.flags & kFlagLocalFrames) != 0, r.color_share, r.geometry_stream_bytes, r.color_stream_bytes};
+  };
+  auto restore = [&](const Candidate& c) {
+    transform(c.local_frames);
+    r.color_share = c.color_share;
+    r.geometry_stream_bytes = c.geometry_stream_bytes;
+    r.color_stream_bytes = c.color_stream_bytes;
+  };
   std::vector<uint8_t> file;
   if (options.max_error > 0.0) {
     // The embedded stream makes every size a valid file: bisect the size (in log steps of 1 %)
@@ -603,7 +618,7 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
     if (r.max_error_met) {
       std::size_t hi = file.size(), lo = r.header_bytes + trim_block.size() + 2 * kZerotreeHeaderBytes + 8;
       std::vector<uint8_t> best = std::move(file);
-      CompressReport best_report = r;
+      Candidate kept_report = describe();
       while (hi > lo + std::max<std::size_t>(1, lo / 100)) {
         const auto mid = std::size_t(std::sqrt(double(lo) * double(hi)));
         Result<std::vector<uint8_t>> candidate = encodeAt(mid);
@@ -613,14 +628,12 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
           hi = mid;
           best = std::move(*candidate);
           r.e_rms = *e;
-          best_report = r;
+          kept_report = describe();
         } else {
           lo = mid;
         }
       }
-      r.color_share = best_report.color_share;
-      r.geometry_stream_bytes = best_report.geometry_stream_bytes;
-      r.color_stream_bytes = best_report.color_stream_bytes;
+      restore(kept_report);
       file = std::move(best);
     }
   } else if (automatic_split) {
@@ -634,6 +647,7 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
     std::array<double, kRungs> distortion;
     distortion.fill(-1.0);
     int best = -1;
+    Candidate kept_report;
     auto trial = [&](int rung) -> Status {
       if (rung < 0 || rung >= kRungs || distortion[std::size_t(rung)] >= 0.0) return Status();
       const uint16_t share = quantiseShare(kLadder[rung]);
@@ -651,6 +665,7 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
       if (best < 0 || distortion[std::size_t(rung)] < distortion[std::size_t(best)]) {
         best = rung;
         file = std::move(*candidate);
+        kept_report = describe();
         r.split_distortion = distortion[std::size_t(rung)];
       }
       return Status();
@@ -662,15 +677,7 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
       for (int rung : {centre - 1, centre + 1})
         if (Status s = trial(rung); !s.ok()) return s;
     }
-    // The report describes the file kept, not the last one tried.
-    Result<ContainerView> view = readContainer(file.data(), file.size());
-    if (!view.ok()) return view.status();
-    r.color_share = shareOf(view->header.color_share);
-    header.flags = view->header.flags;
-    const InterleavedCounts counts = interleavedCounts(file.size() - r.header_bytes - trim_block.size(), view->header.color_share,
-                                                       view->header.geometry_stream_bytes, view->header.color_stream_bytes);
-    r.geometry_stream_bytes = counts.geometry;
-    r.color_stream_bytes = counts.color;
+    restore(kept_report);  // the report describes the file kept, not the last one tried
   } else {
     Result<std::vector<uint8_t>> fixed = encodeAt(limit);
     if (!fixed.ok()) return fixed.status();
