@@ -522,7 +522,7 @@ py::tuple pyDecompress(py::buffer data, std::optional<std::size_t> max_bytes, st
   return py::make_tuple(surfelsToDict(decoded.surfels, &decoded.mesh.triangles), r);
 }
 
-py::dict pyError(py::object reference, py::object test, std::optional<double> peak, bool per_point,
+py::dict pyError(py::object reference, py::object test, std::optional<double> peak, bool own_normals, bool per_point,
                  std::optional<int> threads) {
   checkThreads(threads);
   const auto start = std::chrono::steady_clock::now();
@@ -534,7 +534,8 @@ py::dict pyError(py::object reference, py::object test, std::optional<double> pe
   {
     py::gil_scoped_release release;
     ThreadCount thread_count(threads);
-    points = take(sw::pointMetrics(ref, tst, {.peak = peak.value_or(0.0)}));
+    points = take(sw::pointMetrics(
+        ref, tst, {.peak = peak.value_or(0.0), .d2_normals = own_normals ? sw::D2Normals::kOwn : sw::D2Normals::kTransferred}));
     mls = take(sw::mlsError(ref, tst));
   }
   const double d_bb = mls.d_bb;
@@ -550,6 +551,7 @@ py::dict pyError(py::object reference, py::object test, std::optional<double> pe
   r["yuv_psnr_ref_to_test"] = number(points.yuv_psnr_ref_to_test);
   r["yuv_psnr_test_to_ref"] = number(points.yuv_psnr_test_to_ref);
   r["peak"] = number(points.peak);
+  r["d2_normals"] = own_normals ? "own" : "transferred";
   r["d_bb"] = number(d_bb);
   r["mls_ref_to_test"] = number(mls.ref_to_test);
   r["mls_test_to_ref"] = number(mls.test_to_ref);
@@ -826,14 +828,17 @@ coded one the surface is refined by butterfly subdivision. The report has the ke
 planes_completed, trimmed_vertices, stages, ms). Memory-safe on any bytes: a damaged stream raises
 surfelwave.Error (corrupt_stream, truncated, newer_version, ...). Cost: O(grid vertices).)");
 
-  m.def("error", &pyError, "reference"_a, "test"_a, py::kw_only(), "peak"_a = py::none(), "per_point"_a = false,
-        "threads"_a = py::none(), R"(error(reference, test, *, peak=None, per_point=False, threads=None) -> dict
+  m.def("error", &pyError, "reference"_a, "test"_a, py::kw_only(), "peak"_a = py::none(), "own_normals"_a = false,
+        "per_point"_a = false, "threads"_a = py::none(),
+        R"(error(reference, test, *, peak=None, own_normals=False, per_point=False, threads=None) -> dict
 
 The error of `test` (e.g. decoded surfels) against `reference`, as `surfelwave error --json`:
 e_rms_dbb (the paper's MLS surface error, d_bb units), d1_psnr, d2_psnr (pc_error, dB, peak = the
 reference's box diagonal unless given, input units), hausdorff_dbb, y_psnr and yuv_psnr (dB, the
 symmetric values) and y_psnr_ref_to_test, y_psnr_test_to_ref, yuv_psnr_ref_to_test, yuv_psnr_test_to_ref
-(each way; all None unless both have colours), peak, d_bb, mls_ref_to_test and mls_test_to_ref (input units), ms. per_point=True adds
+(each way; all None unless both have colours), peak, d2_normals, d_bb, mls_ref_to_test and mls_test_to_ref
+(input units), ms. D2 of reference -> test projects onto the reference's normals transferred to the test
+points, as pc_error does ("transferred"); own_normals=True uses the test's own ("own"). per_point=True adds
 "per_point": (M,) MLS distance of each test surfel, d_bb units (what `error --per-point` writes).
 Needs normals on both sets. Cost: k-d trees and MLS projections, O((N + M) log(N + M)).)");
 

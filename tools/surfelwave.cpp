@@ -584,6 +584,7 @@ int runDecompress(const DecompressArgs& a, const OutputOptions& output) {
 struct ErrorArgs {
   std::string ref, test, per_point;
   double peak = 0.0;
+  bool own_normals = false;  // D2 of REF → TEST on TEST's own normals, not REF's transferred (pc_error)
   bool json = false;
 };
 
@@ -594,8 +595,9 @@ struct ErrorMeasures {
 
 // The measures of `error` (and of `compress-dir`): pc_error metrics with peak `peak` (0: the
 // reference's box diagonal) and the paper's MLS error of `test` against `reference`.
-sw::Result<ErrorMeasures> measureError(const sw::SurfelSet& reference, const sw::SurfelSet& test, double peak) {
-  sw::Result<sw::PointMetrics> points = sw::pointMetrics(reference, test, {.peak = peak});
+sw::Result<ErrorMeasures> measureError(const sw::SurfelSet& reference, const sw::SurfelSet& test, double peak,
+                                       sw::D2Normals d2_normals = sw::D2Normals::kTransferred) {
+  sw::Result<sw::PointMetrics> points = sw::pointMetrics(reference, test, {.peak = peak, .d2_normals = d2_normals});
   if (!points.ok()) return points.status();
   sw::Result<sw::MlsError> mls = sw::mlsError(reference, test);
   if (!mls.ok()) return mls.status();
@@ -614,7 +616,8 @@ int runError(const ErrorArgs& a) {
   if (!test.ok()) return fail(test.status());
   printWarnings(ref_read);
   printWarnings(test_read);
-  sw::Result<ErrorMeasures> measures = measureError(*ref, *test, a.peak);
+  sw::Result<ErrorMeasures> measures =
+      measureError(*ref, *test, a.peak, a.own_normals ? sw::D2Normals::kOwn : sw::D2Normals::kTransferred);
   if (!measures.ok()) return fail(measures.status());
   const sw::PointMetrics& points = measures->points;
   const sw::MlsError& mls = measures->mls;
@@ -639,6 +642,7 @@ int runError(const ErrorArgs& a) {
         .add("yuv_psnr_ref_to_test", points.yuv_psnr_ref_to_test)
         .add("yuv_psnr_test_to_ref", points.yuv_psnr_test_to_ref)
         .add("peak", points.peak)
+        .add("d2_normals", a.own_normals ? "own" : "transferred")
         .add("d_bb", d_bb)
         .add("mls_ref_to_test", mls.ref_to_test)
         .add("mls_test_to_ref", mls.test_to_ref)
@@ -653,8 +657,9 @@ int runError(const ErrorArgs& a) {
                mls.d_bb_from_reference ? ", boxes disjoint: reference's diagonal" : ", boxes' intersection");
   std::fprintf(stderr, "  D1 PSNR       %.2f dB  (peak %.6g, 10 log10(3 p^2 / MSE), MSE %.6g)\n", points.d1_psnr,
                points.peak, std::max(points.ref_to_test.d1_mse, points.test_to_ref.d1_mse));
-  std::fprintf(stderr, "  D2 PSNR       %.2f dB  (peak %.6g, MSE %.6g)\n", points.d2_psnr, points.peak,
-               std::max(points.ref_to_test.d2_mse, points.test_to_ref.d2_mse));
+  std::fprintf(stderr, "  D2 PSNR       %.2f dB  (peak %.6g, MSE %.6g; %s)\n", points.d2_psnr, points.peak,
+               std::max(points.ref_to_test.d2_mse, points.test_to_ref.d2_mse),
+               a.own_normals ? "the test's own normals" : "the reference's normals, transferred as pc_error does");
   std::fprintf(stderr, "  Hausdorff     %.6g  (%.6g d_bb)\n", points.hausdorff, points.hausdorff / d_bb);
   if (points.has_color) {
     std::fprintf(stderr, "  Y-PSNR        %.2f dB  (BT.709; ref->test %.2f, test->ref %.2f)\n", points.y_psnr,
@@ -1150,6 +1155,8 @@ int main(int argc, char** argv) {
   error->add_option("test", error_args.test, "Test (e.g. decoded) surfels or mesh")->required();
   error->add_option("--peak", error_args.peak, "Peak p of the D1/D2 PSNR, input units (default: reference box diagonal)")
       ->check(CLI::NonNegativeNumber);
+  error->add_flag("--own-normals", error_args.own_normals,
+                  "D2 of REF -> TEST on TEST's own (or estimated) normals instead of REF's transferred to it (pc_error)");
   error->add_option("--per-point", error_args.per_point, "Output .ply: TEST with a float 'error' (MLS distance, d_bb units)");
   error->add_flag("--json", error_args.json, "Print JSON on stdout");
 

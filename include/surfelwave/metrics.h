@@ -17,22 +17,32 @@ constexpr double kPsnrCap = 999.99;
 
 // ---- pc_error point metrics (src/metrics/point_metrics.cpp) ----
 
+// The normals D2 of reference → test projects onto (test → reference always uses the reference's).
+enum class D2Normals {
+  // pc_error's: the reference's normals moved onto the test points. Each reference point adds its
+  // normal to its nearest test point, which takes the mean of what it received (not renormalised).
+  kTransferred,
+  kOwn,  // the test set's own normals (estimated when it has none)
+};
+
 struct PointMetricsOptions {
   double peak = 0.0;  // p of the geometry PSNR, input units; 0: the bounding-box diagonal of the reference
+  D2Normals d2_normals = D2Normals::kTransferred;
 };
 
 // Where the normals used by D2 came from, per set.
 enum class NormalSource {
-  kGiven,      // the set's own normals
-  kEstimated,  // estimateNormals (PCA of 16 neighbours) on a copy: the set had none
-  kNone,       // too few points to estimate (< 3): D2 falls back to D1, as pc_error does for NaN normals
+  kGiven,        // the set's own normals
+  kEstimated,    // estimateNormals (PCA of 16 neighbours) on a copy: the set had none
+  kNone,         // too few points to estimate (< 3): D2 falls back to D1, as pc_error does for NaN normals
+  kTransferred,  // the test set's: the reference's, transferred (D2Normals::kTransferred)
 };
 
 // One direction A → B: every point a of A against its nearest neighbour b in B (ties: the one
 // the k-d tree returns, deterministic).
 struct DirectedPointMetrics {
   double d1_mse = 0.0;      // mean |a − b|², input units²
-  double d2_mse = 0.0;      // mean ((a − b) · n_b)², n_b the unit normal of b, input units²
+  double d2_mse = 0.0;      // mean ((a − b) · n_b)², n_b the normal at b (D2Normals), input units²
   double hausdorff2 = 0.0;  // max |a − b|², input units²
   double y_mse = 0.0;       // mean squared difference of BT.709 Y (colours 0..1) of a and of b; NaN without colour
   double u_mse = 0.0;       // same for Cb
@@ -54,12 +64,13 @@ struct PointMetrics {
   NormalSource test_normals = NormalSource::kGiven;       // used for reference → test D2
 };
 
-// pc_error semantics: nearest neighbours by k-d tree in both directions; D2 with the normal of the
-// nearest point in the other set (that set's normals, estimated when it has none); colour of the
-// nearest neighbour (no averaging over ties). Symmetric values take the larger MSE, i.e. the
-// smaller PSNR. Fails with kInvalidArgument for an empty set or a non-positive peak (a reference
-// whose bounding box is a point needs options.peak). Cost: two k-d tree builds and one 1-NN
-// query per point, O((N + M) log(N + M)), parallel over points; the per-point terms are summed in
+// pc_error semantics: nearest neighbours by k-d tree in both directions; D2 with the normal at the
+// nearest point in the other set (the reference's normals, estimated when it has none, and moved
+// onto the test points as options.d2_normals says); colour of the nearest neighbour (no averaging
+// over ties). Symmetric values take the larger MSE, i.e. the smaller PSNR. Fails with
+// kInvalidArgument for an empty set or a non-positive peak (a reference whose bounding box is a
+// point needs options.peak). Cost: two k-d tree builds and a few 1-NN queries per point,
+// O((N + M) log(N + M)), parallel over points; the per-point terms are summed in
 // fixed blocks in a fixed order, so the result is identical for any thread count.
 Result<PointMetrics> pointMetrics(const SurfelSet& reference, const SurfelSet& test,
                                   const PointMetricsOptions& options = {});

@@ -2,10 +2,11 @@
 // `pcc_distortion.cpp`): D1 point-to-point and D2 point-to-plane MSE, Hausdorff, and BT.709 YCbCr
 // colour MSE, each directed both ways and made symmetric by the larger MSE; geometry PSNR with the
 // factor 3 of pc_error's getPSNR(mse, peak, 3).
-// Departures: D2 of A → B uses B's own normals (estimated when B has none) instead of normals
-// transferred from the original; colour is taken from the single nearest neighbour (pc_error's
-// optional averaging over equidistant neighbours is not done); the default peak is the reference's
-// bounding-box diagonal (as mmetric), not pc_error's largest nearest-neighbour distance.
+// D2 of reference → test projects onto the reference's normals transferred to the test points, as
+// pc_error's scaleNormals does (D2Normals::kOwn uses the test set's own instead).
+// Departures: ties at equal distance are not averaged (pc_error's optional averaging), neither for
+// colour nor for the normal transfer; the default peak is the reference's bounding-box diagonal
+// (as mmetric), not pc_error's largest nearest-neighbour distance.
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -115,6 +116,31 @@ Result<NormalSource> normalsFor(const SurfelSet& set, std::vector<Eigen::Vector3
   return NormalSource::kEstimated;
 }
 
+// The reference's normals moved onto the test points (pc_error's scaleNormals without averaging
+// over ties): the mean of the normals of the reference points whose nearest test point it is.
+// Accumulated in reference order, so the sums are the same for any thread count. pc_error gives a
+// test point that receives none its nearest reference point's normal; D2 of reference → test
+// never reads those (it only visits nearest test points), so they are left zero here.
+std::vector<Eigen::Vector3d> transferredNormals(const std::vector<Eigen::Vector3d>& reference,
+                                                const std::vector<Eigen::Vector3d>& reference_normal,
+                                                const PointKdTree& test_tree, std::size_t test_size) {
+  std::vector<uint32_t> nearest_test(reference.size());
+#pragma omp parallel for schedule(static)
+  for (std::size_t i = 0; i < reference.size(); ++i) {
+    double dist2 = 0.0;
+    test_tree.knn(reference[i], 1, &nearest_test[i], &dist2);
+  }
+  std::vector<Eigen::Vector3d> normal(test_size, Eigen::Vector3d::Zero());
+  std::vector<uint32_t> count(test_size, 0);
+  for (std::size_t i = 0; i < reference.size(); ++i) {
+    normal[nearest_test[i]] += reference_normal[i];
+    ++count[nearest_test[i]];
+  }
+  for (std::size_t j = 0; j < test_size; ++j)
+    if (count[j] > 1) normal[j] /= double(count[j]);
+  return normal;
+}
+
 }  // namespace
 
 Result<PointMetrics> pointMetrics(const SurfelSet& reference, const SurfelSet& test,
@@ -137,12 +163,17 @@ Result<PointMetrics> pointMetrics(const SurfelSet& reference, const SurfelSet& t
   const std::vector<Eigen::Vector3d>* test_normals = nullptr;
   Result<NormalSource> ref_source = normalsFor(reference, ref_storage, ref_normals);
   if (!ref_source.ok()) return ref_source.status();
-  Result<NormalSource> test_source = normalsFor(test, test_storage, test_normals);
-  if (!test_source.ok()) return test_source.status();
-  m.reference_normals = *ref_source;
-  m.test_normals = *test_source;
-
   const PointKdTree ref_tree(reference.position), test_tree(test.position);
+  m.reference_normals = *ref_source;
+  if (options.d2_normals == D2Normals::kOwn || *ref_source == NormalSource::kNone) {
+    Result<NormalSource> test_source = normalsFor(test, test_storage, test_normals);
+    if (!test_source.ok()) return test_source.status();
+    m.test_normals = *test_source;
+  } else {
+    test_storage = transferredNormals(reference.position, *ref_normals, test_tree, test.size());
+    test_normals = &test_storage;
+    m.test_normals = NormalSource::kTransferred;
+  }
   m.ref_to_test =
       directedMetrics(reference.position, reference.color, test_tree, test.position, *test_normals, test.color);
   m.test_to_ref =

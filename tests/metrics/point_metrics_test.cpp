@@ -46,7 +46,7 @@ TEST(PointMetrics, SetAgainstItselfIsZeroWithTheCappedPsnr) {
   EXPECT_DOUBLE_EQ(m->peak, std::sqrt(2.0) * 1.9);  // default: the reference's box diagonal
   EXPECT_TRUE(m->has_color);
   EXPECT_EQ(m->reference_normals, NormalSource::kGiven);
-  EXPECT_EQ(m->test_normals, NormalSource::kGiven);
+  EXPECT_EQ(m->test_normals, NormalSource::kTransferred);
 }
 
 // reference: (0,0,0) (1,0,0) (0,1,0); test: (0,0,0.5) (1.2,0,0) (0,1,0) (2,0,0); all normals +z.
@@ -167,7 +167,7 @@ TEST(PointMetrics, EstimatesMissingNormalsAndSaysSo) {
   const SurfelSet ref = planeGrid(20, 0.1);
   SurfelSet test = moved(ref, {0.0, 0.0, t});
   test.normal.clear();
-  Result<PointMetrics> m = pointMetrics(ref, test);
+  Result<PointMetrics> m = pointMetrics(ref, test, {.d2_normals = D2Normals::kOwn});
   ASSERT_TRUE(m.ok()) << m.status().toString();
   EXPECT_EQ(m->reference_normals, NormalSource::kGiven);
   EXPECT_EQ(m->test_normals, NormalSource::kEstimated);
@@ -176,11 +176,39 @@ TEST(PointMetrics, EstimatesMissingNormalsAndSaysSo) {
 
   SurfelSet two;  // too few points to estimate normals: D2 falls back to D1
   two.position = {{0, 0, 0}, {1, 0, 0}};
-  Result<PointMetrics> small = pointMetrics(two, moved(two, {0.0, 0.3, 0.4}));
+  Result<PointMetrics> small = pointMetrics(two, moved(two, {0.0, 0.3, 0.4}), {.d2_normals = D2Normals::kOwn});
   ASSERT_TRUE(small.ok());
   EXPECT_EQ(small->test_normals, NormalSource::kNone);
   EXPECT_NEAR(small->ref_to_test.d2_mse, 0.25, 1e-15);
   EXPECT_NEAR(small->ref_to_test.d1_mse, 0.25, 1e-15);
+}
+
+// reference: (0,0,0) normal +z, (1,0,0) normal +x, (5,0,0) normal +y; test: (0.45,0,0.2),
+// (3.2,0,0), (6,0,0.1), with own normals +y that the default must not use.
+// The first two reference points are nearest to test 0, which gets the mean (0.5, 0, 0.5), not
+// renormalised; the third is nearest to test 2, which gets +y.
+// ref → test: (−0.45,0,−0.2)·(0.5,0,0.5) = −0.325, (0.55,0,−0.2)·(0.5,0,0.5) = 0.175, (−1,0,−0.1)·y = 0.
+// test → ref (the reference's normals): 0.2 onto +z at the origin, then 0 and 0 along +y.
+TEST(PointMetrics, D2ProjectsOntoTheReferenceNormalsTransferredAsPcErrorDoes) {
+  SurfelSet ref, test;
+  ref.position = {{0, 0, 0}, {1, 0, 0}, {5, 0, 0}};
+  ref.normal = {Eigen::Vector3d::UnitZ(), Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitY()};
+  test.position = {{0.45, 0, 0.2}, {3.2, 0, 0}, {6, 0, 0.1}};
+  test.normal.assign(3, Eigen::Vector3d::UnitY());
+  Result<PointMetrics> m = pointMetrics(ref, test);
+  ASSERT_TRUE(m.ok()) << m.status().toString();
+  EXPECT_EQ(m->test_normals, NormalSource::kTransferred);
+  EXPECT_EQ(m->reference_normals, NormalSource::kGiven);
+  EXPECT_NEAR(m->ref_to_test.d2_mse, (0.325 * 0.325 + 0.175 * 0.175) / 3.0, 1e-15);
+  EXPECT_NEAR(m->test_to_ref.d2_mse, 0.04 / 3.0, 1e-15);
+
+  // With the test's own normals (+y) every ref → test difference is orthogonal to them.
+  Result<PointMetrics> own = pointMetrics(ref, test, {.d2_normals = D2Normals::kOwn});
+  ASSERT_TRUE(own.ok());
+  EXPECT_EQ(own->test_normals, NormalSource::kGiven);
+  EXPECT_EQ(own->ref_to_test.d2_mse, 0.0);
+  EXPECT_EQ(own->test_to_ref.d2_mse, m->test_to_ref.d2_mse);
+  EXPECT_EQ(own->d1_psnr, m->d1_psnr);
 }
 
 TEST(PointMetrics, SameResultForAnyThreadCount) {
