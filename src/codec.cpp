@@ -218,25 +218,15 @@ Klt kltWithGeometryInPlace(const Eigen::MatrixXd& signal, const std::vector<doub
   return klt;
 }
 
-// The symmetric RMS point-to-plane distance between the input and the surface a file decodes to
-// (the D2 measure, without its PSNR): what the frames choice compares.
+// The symmetric point-to-plane MSE between the input and the surface a file decodes to, on the
+// decoded surface's own normals (D2 of pointMetrics with D2Normals::kOwn): what the frames choice
+// compares.
 Result<double> surfaceError(const SurfelSet& input, const std::vector<uint8_t>& file) {
   Result<DecodedSurface> decoded = decompress(file.data(), file.size());
   if (!decoded.ok()) return decoded.status();
-  auto directed = [](const SurfelSet& from, const SurfelSet& to) {
-    const PointKdTree tree(to.position);
-    double sum = 0.0;
-#pragma omp parallel for schedule(static) reduction(+ : sum)
-    for (std::size_t i = 0; i < from.size(); ++i) {
-      uint32_t nearest = 0;
-      double d2 = 0.0;
-      tree.knn(from.position[i], 1, &nearest, &d2);
-      const double h = (from.position[i] - to.position[nearest]).dot(to.normal[nearest]);
-      sum += h * h;
-    }
-    return sum / double(std::max<std::size_t>(from.size(), 1));
-  };
-  return std::max(directed(input, decoded->surfels), directed(decoded->surfels, input));
+  Result<PointMetrics> m = pointMetrics(input, decoded->surfels, {.d2_normals = D2Normals::kOwn});
+  if (!m.ok()) return m.status();
+  return std::max(m->ref_to_test.d2_mse, m->test_to_ref.d2_mse);
 }
 
 // Row weights of the coded coefficients: the basis norms (§2.6), and in local-frame mode the
