@@ -95,6 +95,39 @@ TEST(CliError, OffsetCopyPrintsTheOffset) {
     EXPECT_NE(human.err.find(text), std::string::npos) << text << " in " << human.err;
 }
 
+// A copy slid by ε along a tangent t, carrying t as its normals: pc_error's D2 (the reference's
+// normals, transferred) sees only the ε²/2 the slide leaves the sphere; --own-normals sees ε.
+TEST(CliError, D2UsesTheReferenceNormalsUnlessAskedForTheTestsOwn) {
+  const fs::path ref_path = scratch() / "d2-ref.ply", test_path = scratch() / "d2-slid.ply";
+  ASSERT_EQ(run("generate sphere " + ref_path.string() + " --count 3000 --seed 5").exit_code, 0);
+  Result<Mesh> ref = readPly(ref_path.string());
+  ASSERT_TRUE(ref.ok());
+  const double epsilon = 0.004;  // a sixteenth of the spacing: every nearest neighbour stays the copy
+  SurfelSet slid = ref->vertices;
+  for (std::size_t i = 0; i < slid.size(); ++i) {
+    const Eigen::Vector3d& n = slid.normal[i];
+    const Eigen::Vector3d t = n.cross(std::abs(n.x()) < 0.9 ? Eigen::Vector3d::UnitX() : Eigen::Vector3d::UnitY()).normalized();
+    slid.position[i] += epsilon * t;
+    slid.normal[i] = t;
+  }
+  PlyWriteOptions doubles;
+  doubles.precision = PositionPrecision::kDouble;
+  ASSERT_TRUE(writePly(test_path.string(), slid, doubles).ok());
+
+  CliRun pc_error = run("error " + ref_path.string() + " " + test_path.string() + " --json");
+  ASSERT_EQ(pc_error.exit_code, 0) << pc_error.err;
+  EXPECT_NE(pc_error.out.find("\"d2_normals\": \"transferred\""), std::string::npos) << pc_error.out;
+  EXPECT_GT(jsonNumber(pc_error.out, "d2_psnr"), 100.0) << pc_error.out;
+
+  CliRun own = run("error " + ref_path.string() + " " + test_path.string() + " --json --own-normals");
+  ASSERT_EQ(own.exit_code, 0) << own.err;
+  EXPECT_NE(own.out.find("\"d2_normals\": \"own\""), std::string::npos) << own.out;
+  const double peak = jsonNumber(own.out, "peak");
+  EXPECT_NEAR(jsonNumber(own.out, "d2_psnr"), 10.0 * std::log10(3.0 * peak * peak / (epsilon * epsilon)), 0.01)
+      << own.out;
+  EXPECT_EQ(jsonNumber(own.out, "d1_psnr"), jsonNumber(pc_error.out, "d1_psnr"));
+}
+
 TEST(CliError, MissingFileExitsWithOneAndNamesIt) {
   const fs::path path = scratch() / "present.ply";
   ASSERT_EQ(run("generate sphere " + path.string() + " --count 200").exit_code, 0);

@@ -206,6 +206,9 @@ def test_error_agrees_with_the_cli(blob_ply, cli_stream, tmp_path, cli):
     assert_reports_agree(report, cli_report)
     assert per_point.shape == (len(test["positions"]),)
     assert np.all(per_point >= 0) and per_point.max() < 0.1
+    own = surfelwave.error(ref, test, own_normals=True)
+    assert report["d2_normals"] == "transferred" and own["d2_normals"] == "own"
+    assert own["d1_psnr"] == report["d1_psnr"] and own["e_rms_dbb"] == report["e_rms_dbb"]
     same = surfelwave.error(ref, ref)
     assert same["e_rms_dbb"] < 1e-5 and same["d1_psnr"] == pytest.approx(999.99)
     no_color = surfelwave.error(ref, {"positions": ref["positions"], "normals": ref["normals"]})
