@@ -116,8 +116,12 @@ def main():
                 print(f'  surfelwave {rate:5} bpp: {rate * n / 8:.0f} bytes do not hold the header; skipped',
                       file=sys.stderr)
                 continue
-            c = json.loads(run([sw, 'compress', ref, sfw, '--bpp', str(rate), '--sphere', mapped, '--no-color',
-                                '--json']))
+            try:
+                c = json.loads(run([sw, 'compress', ref, sfw, '--bpp', str(rate), '--sphere', mapped, '--no-color',
+                                    '--json']))
+            except RuntimeError as err:  # e.g. a budget that does not hold the header and the hole mask
+                print(f'  surfelwave {rate:5} bpp: failed, skipped: {str(err).splitlines()[-1]}', file=sys.stderr)
+                continue
             d = json.loads(run([sw, 'decompress', sfw, dec, '--json']))
             e = error(sw, ref, dec)
             rows.append(dict(model=name, codec='surfelwave', setting=rate, surfels=n, bytes=c['bytes'],

@@ -610,7 +610,9 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
       std::vector<uint8_t> best = std::move(file);
       Candidate kept_report = describe();
       while (hi > lo + std::max<std::size_t>(1, lo / 100)) {
-        const auto mid = std::size_t(std::sqrt(double(lo) * double(hi)));
+        // Strictly inside (the loop leaves hi − lo ≥ 2): the rounded-down geometric mean of two
+        // near sizes can equal lo, which would never end the search.
+        const std::size_t mid = std::clamp(std::size_t(std::sqrt(double(lo) * double(hi))), lo + 1, hi - 1);
         Result<std::vector<uint8_t>> candidate = encodeAt(mid);
         if (!candidate.ok()) return candidate.status();
         Result<double> e = errorOf(*candidate);

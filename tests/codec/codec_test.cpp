@@ -222,6 +222,20 @@ TEST(Codec, AHoleIsTrimmedByTheMaskAndAClosedSurfaceSendsNone) {
   EXPECT_EQ((*whole)[15] & kFlagTrimMaskForTests, 0);
 }
 
+// This target once hung the search: it narrowed to sizes 136 and 138, whose rounded-down
+// geometric mean is 136 again.
+TEST(Codec, MaxErrorSearchEndsOnAdjacentSizes) {
+  CompressOptions search;
+  search.color = false;
+  search.max_error = 0.01;
+  CompressReport searched;
+  Result<std::vector<uint8_t>> file = compress(blob(), search, &searched);
+  ASSERT_TRUE(file.ok()) << file.status().toString();
+  EXPECT_TRUE(searched.max_error_met);
+  EXPECT_LE(searched.e_rms, 0.01);
+  EXPECT_LT(searched.rate_search_steps, 20);
+}
+
 TEST(Codec, MaxErrorFindsASmallFileThatMeetsIt) {
   // The target: twice the error at full precision.
   Result<MlsError> floor = mlsError(blob(), decoded(compressed(0)).surfels);
