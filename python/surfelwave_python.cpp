@@ -395,7 +395,7 @@ py::dict pyGenerate(const std::string& shape, std::size_t count, uint64_t seed, 
 py::tuple pyCompress(py::object surfels, py::object positions, py::object normals, py::object colors, py::object radii,
                      std::optional<double> bpp, std::optional<std::size_t> bytes, std::optional<double> max_error,
                      bool color, bool joint_color, double color_weight, std::optional<double> color_share,
-                     double color_importance, int color_level_offset, std::size_t refs, int level_offset, bool trim_holes,
+                     double color_importance, int color_level_offset, std::size_t refs, std::optional<int> level_offset, bool trim_holes,
                      bool allow_folds, const std::string& frames, py::object sphere, std::optional<int> threads) {
   checkThreads(threads);
   const auto start = std::chrono::steady_clock::now();
@@ -432,7 +432,7 @@ py::tuple pyCompress(py::object surfels, py::object positions, py::object normal
   options.color_share = color_share.value_or(-1.0);
   options.color_importance = color_importance;
   options.color_level_offset = color_level_offset;
-  options.level_offset = level_offset;
+  options.level_offset = level_offset;  // None: chosen per file
   options.mapping.references = refs;
   options.trim_holes = trim_holes;
   options.allow_folds = allow_folds;
@@ -464,6 +464,7 @@ py::tuple pyCompress(py::object surfels, py::object positions, py::object normal
   r["flipped_grid_fraction"] = number(report.flipped_grid_fraction);
   r["trimmed_vertices"] = report.trimmed_vertices;
   r["trim_mask_bytes"] = report.trim_mask_bytes;
+  r["level_trials"] = report.level_trials;
   r["split_color"] = report.split_color;
   if (report.split_color) {
     r["color_share"] = number(report.color_share);
@@ -795,9 +796,9 @@ Cost: O(resolution^2 + count log count).)");
         "normals"_a = py::none(), "colors"_a = py::none(), "radii"_a = py::none(), "bpp"_a = py::none(),
         "bytes"_a = py::none(), "max_error"_a = py::none(), "color"_a = true, "joint_color"_a = false, "color_weight"_a = 0.1,
         "color_share"_a = py::none(), "color_importance"_a = 0.01, "color_level_offset"_a = 0, "refs"_a = 100,
-        "level_offset"_a = 0, "trim_holes"_a = true, "allow_folds"_a = false, "frames"_a = "auto",
+        "level_offset"_a = py::none(), "trim_holes"_a = true, "allow_folds"_a = false, "frames"_a = "auto",
         "sphere"_a = py::none(), "threads"_a = py::none(),
-        R"(compress(surfels=None, *, positions=None, normals=None, colors=None, radii=None, bpp=None, bytes=None, max_error=None, color=True, joint_color=False, color_weight=0.1, color_share=None, color_importance=0.01, color_level_offset=0, refs=100, level_offset=0, trim_holes=True, allow_folds=False, frames="auto", sphere=None, threads=None) -> (bytes, dict)
+        R"(compress(surfels=None, *, positions=None, normals=None, colors=None, radii=None, bpp=None, bytes=None, max_error=None, color=True, joint_color=False, color_weight=0.1, color_share=None, color_importance=0.01, color_level_offset=0, refs=100, level_offset=None, trim_holes=True, allow_folds=False, frames="auto", sphere=None, threads=None) -> (bytes, dict)
 
 Compresses one connected genus-0 surface to a .sfw stream, byte for byte what `surfelwave compress`
 writes for the same surfels and options (the CLI flag of each option: --bpp, --bytes, --max-error,
@@ -807,9 +808,11 @@ Rate, at most one of: bpp (bits per input surfel, header included: a file of flo
 bytes (a file of at most this many bytes), max_error (the smallest file whose decoded E_RMS, d_bb units,
 is at most this; about 10 decodes). None of them: the stream runs to full precision.
 frames: "auto" codes geometry details in local frames and in x, y, z and keeps the closer (twice the
-time), "local" or "xyz" one of them. sphere: an (N, 3) map from map_to_sphere to reuse.
+time), "local" or "xyz" one of them. level_offset: the grid level relative to the first with more
+vertices than surfels; None chooses it per file among -1, 0, +1 (two or three trial files).
+sphere: an (N, 3) map from map_to_sphere to reuse.
 Every prefix of the stream decodes (decompress(max_bytes=...)).
-The report has the keys of `compress --json` (surfels_in, level, grid_vertices, channels, bytes,
+The report has the keys of `compress --json` (surfels_in, level, level_trials, grid_vertices, channels, bytes,
 header_bytes, bits_per_surfel, planes, mapping_error_rms, folded_fraction, resample_fallback,
 local_frames, flipped_grid_fraction, trimmed_vertices, trim_mask_bytes, split_color (with it
 color_share, color_level, geometry_stream_bytes, color_stream_bytes, split_trials), stages {stage: ms}, ms; with

@@ -278,65 +278,43 @@ Eigen::RowVectorXd headerMean(const ContainerHeader& header) {
   return mean;
 }
 
-}  // namespace
+// The byte budget the options ask for (0: none).
+std::size_t byteLimit(const CompressOptions& options, std::size_t surfels) {
+  if (options.bits_per_surfel > 0.0) return std::size_t(std::floor(options.bits_per_surfel * double(surfels) / 8.0));
+  return options.bytes;
+}
 
-Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOptions& options,
-                                      CompressReport* report) {
-  CompressReport local;
-  CompressReport& r = report ? *report : local;
-  r = CompressReport{};
-  StageClock clock(r.stages, options.progress);
-  const std::size_t n = surfels.size();
-  if (n < 32) return Status(ErrorCode::kInvalidArgument, "compress: needs at least 32 surfels, got " + std::to_string(n));
-  r.surfels_in = n;
+// What compress prepares once for every grid level it codes on: the input with its attributes
+// completed, its bounding box and its map.
+struct Prepared {
+  SurfelSet work;
+  Eigen::Vector3d lo, hi;
+  SphereMap map;
+};
 
-  clock.begin("attributes", 0.0);
-  SurfelSet work = surfels;
-  if (!work.hasNormals() || !work.hasRadii()) {
-    if (Status s = completeAttributes(work); !s.ok()) return s;
-  }
-  Eigen::Vector3d lo = work.position[0], hi = work.position[0];
-  for (const Eigen::Vector3d& p : work.position) {
-    lo = lo.cwiseMin(p);
-    hi = hi.cwiseMax(p);
-  }
+// The file on the level-`level` grid: every stage from the resampling on. `r` keeps what the
+// earlier stages reported.
+Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, const CompressOptions& options,
+                                          CompressReport& r, StageClock& clock) {
+  const SurfelSet& work = prepared.work;
+  const std::size_t n = work.size();
+  const Eigen::Vector3d &lo = prepared.lo, &hi = prepared.hi;
+  const SphereMap* map = &prepared.map;
   // `header` describes the channels transformed together: all of them in joint mode, the
   // geometry alone when colour has a stream of its own (its header is made at the end).
   ContainerHeader header;
   header.surfel_count = uint32_t(n);
   header.center = (0.5 * (lo + hi)).cast<float>();
   header.scale = float((hi - lo).norm());
-  if (!(header.scale > 0.0f)) return Status(ErrorCode::kInvalidArgument, "compress: all surfels are at one point");
   const bool with_color = options.color && work.hasColors();
   const bool split = with_color && !options.joint_color;
-  if (split && !(options.color_share < 1.0))
-    return Status(ErrorCode::kInvalidArgument, "compress: the colour share must be below 1 (negative: automatic)");
-  if (split && !(options.color_importance >= 0.0))
-    return Status(ErrorCode::kInvalidArgument, "compress: the colour importance must not be negative");
   header.layout = uint8_t(kLayoutGeometry | (with_color && !split ? kLayoutColor : 0));
   header.color_weight = float(split ? 1.0 : options.color_weight);
   const int channels = header.channels();
   r.channels = with_color ? 6 : 3;
   r.split_color = split;
 
-  clock.begin("map", 0.05);
-  Result<SphereMap> map = SphereMap{};
-  if (options.sphere.empty()) {
-    map = mapToSphere(work, options.mapping, &r.mapping);
-    if (!map.ok()) return map.status();
-  } else {
-    if (options.sphere.size() != n)
-      return Status(ErrorCode::kInvalidArgument, "compress: the given map has " + std::to_string(options.sphere.size()) +
-                                                     " points for " + std::to_string(n) + " surfels");
-    for (const Eigen::Vector3d& u : options.sphere)
-      if (!u.allFinite() || !(u.norm() > 0.0))
-        return Status(ErrorCode::kInvalidArgument, "compress: the given map has a non-finite or zero point");
-    map->sphere = options.sphere;
-    for (Eigen::Vector3d& u : map->sphere) u.normalize();
-  }
-
   clock.begin("resample", 0.8);
-  const int level = gridLevelFor(n, options.level_offset);
   header.level = uint8_t(level);
   r.level = level;
   const std::shared_ptr<const Icosphere> grid = Icosphere::get(level);
@@ -355,8 +333,7 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
   Result<Eigen::MatrixXd> signal = resampleOnSphere(map->sphere, values, grid->vertices(), resample_options, &resample_report);
   if (!signal.ok()) return signal.status();
   r.resample_fallback = resample_report.fallback_targets;
-  std::size_t limit = options.bytes;
-  if (options.bits_per_surfel > 0.0) limit = std::size_t(std::floor(options.bits_per_surfel * double(n) / 8.0));
+  const std::size_t limit = byteLimit(options, n);
   std::vector<Eigen::Vector3d> grid_positions(grid->vertices().size());
   for (std::size_t v = 0; v < grid_positions.size(); ++v)
     grid_positions[v] = center + double(header.scale) * signal->block<1, 3>(Eigen::Index(v), 0).transpose();
@@ -679,6 +656,147 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
   r.stream_bytes = file.size() - r.header_bytes;
   r.bytes = file.size();
   r.bits_per_surfel = 8.0 * double(file.size()) / double(n);
+  return file;
+}
+
+// The automatic grid level (CompressOptions::level_offset unset). Candidates: J, the first level
+// with more vertices than surfels; J + 1 when its grid has at most kMaxVerticesPerSurfel vertices
+// per surfel; J − 1 when J + 1 is not better. Each is coded as the file's geometry would be (at
+// the geometry's part of the budget, with the fixed colour share 0.25 when the share is
+// automatic), decoded and scored by E_RMS² · D2 MSE: the geometric mean of the paper's measure
+// and pc_error's, so that a dB of either counts the same. Returns the best level, with its trial
+// file and report when the trial was the whole file (no split colour).
+constexpr double kMaxVerticesPerSurfel = 8.0;
+struct LevelChoice {
+  int level = 0;
+  std::vector<uint8_t> file;  // empty: code the file at `level`
+  CompressReport report;
+};
+Result<LevelChoice> chooseLevel(const Prepared& prepared, const CompressOptions& options, std::size_t limit,
+                                CompressReport& r) {
+  const SurfelSet& work = prepared.work;
+  const std::size_t n = work.size();
+  const bool split = options.color && work.hasColors() && !options.joint_color;
+  CompressOptions geometry = options;
+  geometry.progress = nullptr;
+  if (split) {
+    const double share = options.color_share >= 0.0 ? options.color_share : 0.25;
+    const std::size_t header = containerHeaderSize(6, true);
+    geometry.color = false;
+    geometry.bits_per_surfel = 0.0;
+    geometry.bytes = containerHeaderSize(3) + std::size_t(double(limit > header ? limit - header : 0) * (1.0 - share));
+  }
+  const int base = gridLevelFor(n, 0);
+  LevelChoice best;
+  double best_score = 0.0;
+  // The score of `level`, or NaN when it cannot be coded (the base level's failure is returned).
+  auto trial = [&](int level) -> Result<double> {
+    CompressReport report = r;
+    report.stages.clear();
+    StageClock trial_clock(report.stages, nullptr);
+    Result<std::vector<uint8_t>> file = encodeOnGrid(prepared, level, geometry, report, trial_clock);
+    if (!file.ok()) {
+      if (level == base) return file.status();
+      return std::nan("");
+    }
+    ++r.level_trials;
+    Result<DecodedSurface> decoded = decompress(file->data(), file->size());
+    if (!decoded.ok()) return decoded.status();
+    Result<MlsError> e = mlsError(work, decoded->surfels);
+    if (!e.ok()) return e.status();
+    Result<PointMetrics> m = pointMetrics(work, decoded->surfels);
+    if (!m.ok()) return m.status();
+    const double d2 = std::max({m->ref_to_test.d2_mse, m->test_to_ref.d2_mse, 1e-300});
+    const double score = 2.0 * std::log(std::max(e->e_rms, 1e-150)) + std::log(d2);
+    if (best.report.bytes == 0 || score < best_score) {
+      best_score = score;
+      best.level = level;
+      best.file = split ? std::vector<uint8_t>{} : std::move(*file);
+      best.report = std::move(report);
+    }
+    return score;
+  };
+  Result<double> at_base = trial(base);
+  if (!at_base.ok()) return at_base.status();
+  bool finer_won = false;
+  if (base < kMaxLevel && double(Icosphere::vertexCount(base + 1)) <= kMaxVerticesPerSurfel * double(n)) {
+    Result<double> finer = trial(base + 1);
+    if (!finer.ok()) return finer.status();
+    finer_won = best.level == base + 1;
+  }
+  if (!finer_won && base > 1) {
+    Result<double> coarser = trial(base - 1);
+    if (!coarser.ok()) return coarser.status();
+  }
+  return best;
+}
+
+}  // namespace
+
+Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOptions& options,
+                                      CompressReport* report) {
+  CompressReport local;
+  CompressReport& r = report ? *report : local;
+  r = CompressReport{};
+  StageClock clock(r.stages, options.progress);
+  const std::size_t n = surfels.size();
+  if (n < 32) return Status(ErrorCode::kInvalidArgument, "compress: needs at least 32 surfels, got " + std::to_string(n));
+  r.surfels_in = n;
+
+  clock.begin("attributes", 0.0);
+  SurfelSet work = surfels;
+  if (!work.hasNormals() || !work.hasRadii()) {
+    if (Status s = completeAttributes(work); !s.ok()) return s;
+  }
+  Eigen::Vector3d lo = work.position[0], hi = work.position[0];
+  for (const Eigen::Vector3d& p : work.position) {
+    lo = lo.cwiseMin(p);
+    hi = hi.cwiseMax(p);
+  }
+  const bool split_input = options.color && work.hasColors() && !options.joint_color;
+  if (split_input && !(options.color_share < 1.0))
+    return Status(ErrorCode::kInvalidArgument, "compress: the colour share must be below 1 (negative: automatic)");
+  if (split_input && !(options.color_importance >= 0.0))
+    return Status(ErrorCode::kInvalidArgument, "compress: the colour importance must not be negative");
+  if (!((hi - lo).norm() > 0.0)) return Status(ErrorCode::kInvalidArgument, "compress: all surfels are at one point");
+  clock.begin("map", 0.05);
+  Result<SphereMap> map = SphereMap{};
+  if (options.sphere.empty()) {
+    map = mapToSphere(work, options.mapping, &r.mapping);
+    if (!map.ok()) return map.status();
+  } else {
+    if (options.sphere.size() != n)
+      return Status(ErrorCode::kInvalidArgument, "compress: the given map has " + std::to_string(options.sphere.size()) +
+                                                     " points for " + std::to_string(n) + " surfels");
+    for (const Eigen::Vector3d& u : options.sphere)
+      if (!u.allFinite() || !(u.norm() > 0.0))
+        return Status(ErrorCode::kInvalidArgument, "compress: the given map has a non-finite or zero point");
+    map->sphere = options.sphere;
+    for (Eigen::Vector3d& u : map->sphere) u.normalize();
+  }
+
+  Prepared prepared{std::move(work), lo, hi, std::move(*map)};
+  const std::size_t limit = byteLimit(options, n);
+  int level = gridLevelFor(n, options.level_offset.value_or(0));
+  if (!options.level_offset && limit > 0 && !(options.max_error > 0.0)) {
+    clock.begin("level search", 0.2);
+    Result<LevelChoice> choice = chooseLevel(prepared, options, limit, r);
+    if (!choice.ok()) return choice.status();
+    level = choice->level;
+    if (!choice->file.empty()) {
+      // The trial was the file itself: keep it, with its report (its stages are in the search's).
+      clock.finish();
+      std::vector<StageTime> stages = std::move(r.stages);
+      const int trials = r.level_trials;
+      r = std::move(choice->report);
+      r.stages = std::move(stages);
+      r.level_trials = trials;
+      if (options.progress) options.progress("done", 1.0);
+      return std::move(choice->file);
+    }
+  }
+  Result<std::vector<uint8_t>> file = encodeOnGrid(prepared, level, options, r, clock);
+  if (!file.ok()) return file.status();
   clock.finish();
   if (options.progress) options.progress("done", 1.0);
   return file;

@@ -411,7 +411,7 @@ struct CompressArgs {
   int color_level_offset = 0;
   bool joint_color = false;
   bool no_color = false;
-  int level_offset = 0;
+  std::string level_offset = "auto";  // or an integer
   bool no_trim = false;
   bool allow_folds = false;
   bool xyz_details = false, local_frames = false;
@@ -459,7 +459,7 @@ sw::Result<std::vector<uint8_t>> compressToFile(const CompressArgs& a, const sw:
   options.color_importance = a.color_importance;
   options.color_level_offset = a.color_level_offset;
   options.joint_color = a.joint_color;
-  options.level_offset = a.level_offset;
+  if (a.level_offset != "auto") options.level_offset = std::stoi(a.level_offset);
   options.mapping.references = a.refs;
   options.trim_holes = !a.no_trim;
   options.allow_folds = a.allow_folds;
@@ -498,6 +498,7 @@ int runCompress(const CompressArgs& a) {
     JsonObject j;
     j.add("surfels_in", report.surfels_in)
         .add("level", report.level)
+        .add("level_trials", report.level_trials)
         .add("grid_vertices", report.grid_vertices)
         .add("channels", report.channels)
         .add("bytes", report.bytes)
@@ -723,9 +724,9 @@ std::string batchOptionsKey(const CompressArgs& a) {
   char key[320];
   std::snprintf(key, sizeof key,
                 "bpp=%.15g bytes=%zu refs=%zu color_weight=%.15g color=%d joint_color=%d color_share=%.15g "
-                "color_importance=%.15g color_level_offset=%d level_offset=%d trim=%d allow_folds=%d",
+                "color_importance=%.15g color_level_offset=%d level_offset=%s trim=%d allow_folds=%d",
                 a.bpp, a.bytes, a.refs, a.color_weight, !a.no_color, a.joint_color, a.color_share, a.color_importance,
-                a.color_level_offset, a.level_offset, !a.no_trim, a.allow_folds);
+                a.color_level_offset, a.level_offset.c_str(), !a.no_trim, a.allow_folds);
   return key;
 }
 
@@ -1029,9 +1030,12 @@ std::pair<CLI::Option*, CLI::Option*> addCodecFlags(CLI::App* command, CompressA
       ->check(CLI::PositiveNumber)
       ->needs(joint);
   command->add_flag("--no-color", args.no_color, "Code the geometry only");
-  command->add_option("--level-offset", args.level_offset, "Grid level relative to the first with more vertices than surfels")
-      ->default_val(0)
-      ->check(CLI::Range(-3, 3));
+  command
+      ->add_option("--level-offset", args.level_offset,
+                   "Grid level relative to the first with more vertices than surfels (-3..3), or auto: the best of "
+                   "-1, 0, +1 for this file and rate")
+      ->default_val("auto")
+      ->check(CLI::IsMember({"auto", "-3", "-2", "-1", "0", "1", "2", "3"}));
   command->add_flag("--allow-folds", args.allow_folds,
                     "Code a surface that is not genus 0 (or whose map stays folded) anyway");
   command->add_flag("--no-trim", args.no_trim, "Keep the grid over the input's holes (no hole mask)");

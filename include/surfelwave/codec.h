@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <functional>
 #include <limits>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -55,7 +56,13 @@ struct CompressOptions {
   // (0..1) weighted by color_weight against geometry ÷ d_bb.
   bool joint_color = false;
   double color_weight = 0.1;
-  int level_offset = 0;       // grid level = the first level with more vertices than surfels, plus this
+  // The grid level: J, the first level with more vertices than surfels, plus this. Unset: chosen
+  // per file among J − 1, J and J + 1 (J + 1 only up to 8 grid vertices per surfel) by coding the
+  // geometry at each, decoding it and keeping the smallest E_RMS² · D2 MSE (the geometric mean of
+  // the paper's measure and pc_error's). Two or three trial files; with max_error, or without a
+  // rate, J. On the shared models a finer grid halves E_RMS where the map is good (max-planck)
+  // and a coarser one gains D2 where it crushes thin parts (the bunny's ears).
+  std::optional<int> level_offset;
   // Send a coarse mask of the grid regions that lie in the input's holes (farther than
   // trim_factor × the nearest surfel's radius from every surfel); the decoder drops them.
   bool trim_holes = true;
@@ -100,6 +107,7 @@ struct CompressReport {
   double color_share = 0.0;              // its share of the coefficient bytes (as stored: a multiple of 2^-16)
   std::size_t geometry_stream_bytes = 0; // bytes of each stream in the file
   std::size_t color_stream_bytes = 0;
+  int level_trials = 0;                  // grid levels tried by the automatic level choice
   int split_trials = 0;                  // shares tried by the automatic split
   double split_distortion = 0.0;         // D of the chosen share (automatic split only)
   double e_rms = 0.0;           // with max_error: E_RMS of the returned file

@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <cstring>
+#include <limits>
 
 #include "blob_fixture.h"
 #include "surfelwave/generate.h"
@@ -58,6 +59,7 @@ std::vector<uint8_t> compressed(std::size_t bytes, bool color = true, DetailFram
                                 double color_share = -1.0, bool joint_color = false) {
   CompressOptions options;
   options.bytes = bytes;
+  options.level_offset = 0;  // the tests below count the vertices of the level-5 grid
   options.color = color;
   options.frames = frames;
   options.color_share = color_share;
@@ -192,6 +194,7 @@ TEST(Codec, AHoleIsTrimmedByTheMaskAndAClosedSurfaceSendsNone) {
   const SurfelSet open = openBlob();
   CompressOptions options;
   options.bytes = 3000;
+  options.level_offset = 0;  // both files on one grid
   CompressReport with, without;
   Result<std::vector<uint8_t>> trimmed = compress(open, options, &with);
   ASSERT_TRUE(trimmed.ok()) << trimmed.status().toString();
@@ -222,9 +225,45 @@ TEST(Codec, AHoleIsTrimmedByTheMaskAndAClosedSurfaceSendsNone) {
   EXPECT_EQ((*whole)[15] & kFlagTrimMaskForTests, 0);
 }
 
-// This target once hung the search: it narrowed to sizes 136 and 138, whose rounded-down
-// geometric mean is 136 again.
-TEST(Codec, MaxErrorSearchEndsOnAdjacentSizes) {
+// E_RMS² · D2 MSE of the decoded file: what the automatic level minimises.
+double levelScore(const SurfelSet& input, const std::vector<uint8_t>& file) {
+  const DecodedSurface out = decoded(file);
+  Result<MlsError> e = mlsError(input, out.surfels);
+  Result<PointMetrics> m = pointMetrics(input, out.surfels);
+  EXPECT_TRUE(e.ok() && m.ok());
+  return e->e_rms * e->e_rms * std::max(m->ref_to_test.d2_mse, m->test_to_ref.d2_mse);
+}
+
+// The blob's 3000 surfels: J = 5; J + 1 (40962 vertices) is over 8 per surfel, so J − 1 is the
+// other candidate.
+TEST(Codec, TheAutomaticLevelKeepsTheBestOfItsCandidates) {
+  for (std::size_t bytes : {400, 2400}) {
+    CompressOptions options;
+    options.bytes = bytes;
+    options.color = false;
+    CompressReport report;
+    Result<std::vector<uint8_t>> automatic = compress(blob(), options, &report);
+    ASSERT_TRUE(automatic.ok()) << automatic.status().toString();
+    EXPECT_EQ(report.level_trials, 2) << bytes;
+    EXPECT_TRUE(report.level == 4 || report.level == 5) << report.level;
+    EXPECT_EQ(decoded(*automatic).surfels.size(), Icosphere::vertexCount(report.level));
+    double best = std::numeric_limits<double>::infinity();
+    for (int offset : {-1, 0}) {
+      options.level_offset = offset;
+      CompressReport fixed_report;
+      Result<std::vector<uint8_t>> fixed = compress(blob(), options, &fixed_report);
+      ASSERT_TRUE(fixed.ok());
+      EXPECT_EQ(fixed_report.level_trials, 0);
+      if (fixed_report.level == report.level) EXPECT_EQ(*fixed, *automatic) << bytes << " " << offset;
+      best = std::min(best, levelScore(blob(), *fixed));
+    }
+    EXPECT_EQ(levelScore(blob(), *automatic), best) << bytes;
+  }
+}
+
+// With max_error the level is J. This target once hung the search: it narrowed to sizes 136 and
+// 138, whose rounded-down geometric mean is 136 again.
+TEST(Codec, MaxErrorSearchEndsOnAdjacentSizesAndKeepsTheBaseLevel) {
   CompressOptions search;
   search.color = false;
   search.max_error = 0.01;
@@ -234,6 +273,8 @@ TEST(Codec, MaxErrorSearchEndsOnAdjacentSizes) {
   EXPECT_TRUE(searched.max_error_met);
   EXPECT_LE(searched.e_rms, 0.01);
   EXPECT_LT(searched.rate_search_steps, 20);
+  EXPECT_EQ(searched.level, 5);
+  EXPECT_EQ(searched.level_trials, 0);
 }
 
 TEST(Codec, MaxErrorFindsASmallFileThatMeetsIt) {
@@ -256,7 +297,8 @@ TEST(Codec, MaxErrorFindsASmallFileThatMeetsIt) {
   EXPECT_DOUBLE_EQ(e->e_rms, report.e_rms);
   // About 2 % fewer bytes miss the target (the search stops at 1 % steps; E_RMS is not
   // strictly monotone in the size, so allow one near miss).
-  Result<std::vector<uint8_t>> smaller = compress(blob(), CompressOptions{.bytes = file->size() * 97 / 100});
+  Result<std::vector<uint8_t>> smaller =
+      compress(blob(), CompressOptions{.bytes = file->size() * 97 / 100, .level_offset = 0});
   ASSERT_TRUE(smaller.ok());
   Result<MlsError> worse = mlsError(blob(), decoded(*smaller).surfels);
   EXPECT_GT(worse->e_rms, 0.9 * report.e_rms);

@@ -6,6 +6,7 @@
 #include "blob_fixture.h"
 #include "coding/container.h"
 #include "coding/stream_interleave.h"
+#include "sphere/icosphere.h"
 #include "surfelwave/codec.h"
 #include "surfelwave/metrics.h"
 
@@ -61,7 +62,8 @@ TEST(ColorCodec, ByDefaultColourHasItsOwnStreamAndTheBudgetIsExact) {
   EXPECT_EQ(color.size(), report.color_stream_bytes);
   const SurfelSet out = decodeOrFail(file);
   ASSERT_TRUE(out.hasColors());
-  EXPECT_EQ(out.size(), 10242u);
+  EXPECT_EQ(report.level_trials, 2);  // the grid level is chosen on the geometry: J = 5 or J − 1
+  EXPECT_EQ(out.size(), Icosphere::vertexCount(report.level));
 }
 
 TEST(ColorCodec, TheAutomaticSplitIsNoWorseThanTheFixedShares) {
@@ -151,6 +153,7 @@ TEST(ColorCodec, AFinerColourGridSubdividesTheSameGeometry) {
   CompressOptions options;
   options.bytes = 1600;
   options.color_share = 0.4;
+  options.level_offset = 0;
   CompressReport coarse_report, fine_report;
   const SurfelSet coarse = decodeOrFail(compressOrFail(blob(), options, &coarse_report));
   options.color_level_offset = 1;

@@ -24,6 +24,7 @@ int main() {
 
   sw::CompressOptions options;
   options.bytes = kBudget;
+  options.level_offset = 0;  // the first grid level with more vertices than surfels
   sw::Result<std::vector<uint8_t>> file = sw::compress(*surfels, options);
   if (!file.ok()) return fail(file.status().toString());
   if (file->empty() || file->size() > kBudget) return fail(std::to_string(file->size()) + " bytes for a budget of 600");
