@@ -5,7 +5,9 @@
   bench/speed_bench.py [--build build] [--out build/speed] [--sizes 134000,1280000] [--timeout 600]
 
 Times are wall-clock milliseconds from the CLI's own --json report (reading and writing files
-included in "ms"); peak_rss_mb is the process's peak resident set.
+included in "ms"); peak_rss_mb is the process's peak resident set. The level search holds the trial
+files' resampling, transform and coding; when its best trial is the file (geometry only), those
+stages are not listed again (0).
 """
 import argparse, json, os, subprocess, sys
 
@@ -40,7 +42,8 @@ def main():
             run([sw, 'surfelize', os.path.join(DATA, 'armadillo', 'armadillo-libigl.obj'), path, '--count', str(size),
                  '--seed', '1'], a.timeout)
         inputs.append((f'armadillo {size // 1000}k', path))
-    print('| input | surfels | compress ms | (map / resample / transform / code) | peak MB | decompress ms | peak MB |')
+    print('| input | surfels | compress ms | (map / level search / resample / transform / code) | peak MB | decompress ms '
+          '| peak MB |')
     print('|---|---|---|---|---|---|---|')
     for name, path in inputs:
         sfw, dec = os.path.join(out, 'x.sfw'), os.path.join(out, 'x-dec.ply')
@@ -51,7 +54,7 @@ def main():
             print(f'| {name} | | failed: {str(e)[:120]} | | | | |')
             continue
         st = c['stages']
-        stages = ' / '.join(f'{st.get(k, 0):.0f}' for k in ('map', 'resample', 'transform', 'code'))
+        stages = ' / '.join(f'{st.get(k, 0):.0f}' for k in ('map', 'level search', 'resample', 'transform', 'code'))
         print(f"| {name} | {c['surfels_in']} | {c['ms']:.0f} | {stages} | {c['peak_rss_mb']:.0f} | {d['ms']:.0f} | "
               f"{d['peak_rss_mb']:.0f} |", flush=True)
 
