@@ -661,12 +661,17 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
 
 // The automatic grid level (CompressOptions::level_offset unset). Candidates: J, the first level
 // with more vertices than surfels; J + 1 when its grid has at most kMaxVerticesPerSurfel vertices
-// per surfel; J − 1 when J + 1 is not better. Each is coded as the file's geometry would be (at
-// the geometry's part of the budget, with the fixed colour share 0.25 when the share is
-// automatic), decoded and scored by E_RMS² · D2 MSE: the geometric mean of the paper's measure
-// and pc_error's, so that a dB of either counts the same. Returns the best level, with its trial
-// file and report when the trial was the whole file (no split colour).
+// per surfel and at most kMaxTrialVertices; J − 1 when J + 1 is not better. Each is coded as the
+// file's geometry would be (at the geometry's part of the budget, with the fixed colour share
+// 0.25 when the share is automatic), decoded and scored by E_RMS² · D2 MSE: the geometric mean of
+// the paper's measure and pc_error's, so that a dB of either counts the same. Returns the best
+// level, with its trial file and report when the trial was the whole file (no split colour).
+// E_RMS costs more with larger sets and far more where a crushed map piles decoded points up (20 s
+// for one trial on the armadillo surfelized at 134k), so compress searches only inputs of at most
+// kMaxSearchSurfels whose J grid has at most kMaxTrialVertices.
 constexpr double kMaxVerticesPerSurfel = 8.0;
+constexpr std::size_t kMaxTrialVertices = 200000;
+constexpr std::size_t kMaxSearchSurfels = 100000;
 struct LevelChoice {
   int level = 0;
   std::vector<uint8_t> file;  // empty: code the file at `level`
@@ -719,7 +724,8 @@ Result<LevelChoice> chooseLevel(const Prepared& prepared, const CompressOptions&
   Result<double> at_base = trial(base);
   if (!at_base.ok()) return at_base.status();
   bool finer_won = false;
-  if (base < kMaxLevel && double(Icosphere::vertexCount(base + 1)) <= kMaxVerticesPerSurfel * double(n)) {
+  if (base < kMaxLevel && double(Icosphere::vertexCount(base + 1)) <= kMaxVerticesPerSurfel * double(n) &&
+      Icosphere::vertexCount(base + 1) <= kMaxTrialVertices) {
     Result<double> finer = trial(base + 1);
     if (!finer.ok()) return finer.status();
     finer_won = best.level == base + 1;
@@ -778,7 +784,8 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
   Prepared prepared{std::move(work), lo, hi, std::move(*map)};
   const std::size_t limit = byteLimit(options, n);
   int level = gridLevelFor(n, options.level_offset.value_or(0));
-  if (!options.level_offset && limit > 0 && !(options.max_error > 0.0)) {
+  if (!options.level_offset && limit > 0 && !(options.max_error > 0.0) && n <= kMaxSearchSurfels &&
+      Icosphere::vertexCount(level) <= kMaxTrialVertices) {
     clock.begin("level search", 0.2);
     Result<LevelChoice> choice = chooseLevel(prepared, options, limit, r);
     if (!choice.ok()) return choice.status();
