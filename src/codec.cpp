@@ -10,6 +10,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 
 #include "coding/container.h"
 #include "coding/stream_interleave.h"
@@ -278,6 +279,11 @@ Eigen::RowVectorXd headerMean(const ContainerHeader& header) {
   return mean;
 }
 
+// Colour has a stream of its own: the options ask for colour, the input has it, and not jointly.
+bool splitColour(const CompressOptions& options, const SurfelSet& surfels) {
+  return options.color && surfels.hasColors() && !options.joint_color;
+}
+
 // The byte budget the options ask for (0: none).
 std::size_t byteLimit(const CompressOptions& options, std::size_t surfels) {
   if (options.bits_per_surfel > 0.0) return std::size_t(std::floor(options.bits_per_surfel * double(surfels) / 8.0));
@@ -307,7 +313,7 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
   header.center = (0.5 * (lo + hi)).cast<float>();
   header.scale = float((hi - lo).norm());
   const bool with_color = options.color && work.hasColors();
-  const bool split = with_color && !options.joint_color;
+  const bool split = splitColour(options, work);
   header.layout = uint8_t(kLayoutGeometry | (with_color && !split ? kLayoutColor : 0));
   header.color_weight = float(split ? 1.0 : options.color_weight);
   const int channels = header.channels();
@@ -681,7 +687,7 @@ Result<LevelChoice> chooseLevel(const Prepared& prepared, const CompressOptions&
                                 CompressReport& r) {
   const SurfelSet& work = prepared.work;
   const std::size_t n = work.size();
-  const bool split = options.color && work.hasColors() && !options.joint_color;
+  const bool split = splitColour(options, work);
   CompressOptions geometry = options;
   geometry.progress = nullptr;
   if (split) {
@@ -693,17 +699,15 @@ Result<LevelChoice> chooseLevel(const Prepared& prepared, const CompressOptions&
   }
   const int base = gridLevelFor(n, 0);
   LevelChoice best;
-  double best_score = 0.0;
-  // The score of `level`, or NaN when it cannot be coded (the base level's failure is returned).
-  auto trial = [&](int level) -> Result<double> {
+  double best_score = std::numeric_limits<double>::infinity();
+  // Scores `level` and keeps it if it is the best so far. A level other than the base that
+  // cannot be coded is skipped; the base level's failure is the caller's.
+  auto trial = [&](int level) -> Status {
     CompressReport report = r;
     report.stages.clear();
     StageClock trial_clock(report.stages, nullptr);
     Result<std::vector<uint8_t>> file = encodeOnGrid(prepared, level, geometry, report, trial_clock);
-    if (!file.ok()) {
-      if (level == base) return file.status();
-      return std::nan("");
-    }
+    if (!file.ok()) return level == base ? file.status() : Status();
     ++r.level_trials;
     Result<DecodedSurface> decoded = decompress(file->data(), file->size());
     if (!decoded.ok()) return decoded.status();
@@ -713,26 +717,23 @@ Result<LevelChoice> chooseLevel(const Prepared& prepared, const CompressOptions&
     if (!m.ok()) return m.status();
     const double d2 = std::max({m->ref_to_test.d2_mse, m->test_to_ref.d2_mse, 1e-300});
     const double score = 2.0 * std::log(std::max(e->e_rms, 1e-150)) + std::log(d2);
-    if (best.report.bytes == 0 || score < best_score) {
+    if (score < best_score) {
       best_score = score;
       best.level = level;
       best.file = split ? std::vector<uint8_t>{} : std::move(*file);
       best.report = std::move(report);
     }
-    return score;
+    return Status();
   };
-  Result<double> at_base = trial(base);
-  if (!at_base.ok()) return at_base.status();
+  if (Status s = trial(base); !s.ok()) return s;
   bool finer_won = false;
   if (base < kMaxLevel && double(Icosphere::vertexCount(base + 1)) <= kMaxVerticesPerSurfel * double(n) &&
       Icosphere::vertexCount(base + 1) <= kMaxTrialVertices) {
-    Result<double> finer = trial(base + 1);
-    if (!finer.ok()) return finer.status();
+    if (Status s = trial(base + 1); !s.ok()) return s;
     finer_won = best.level == base + 1;
   }
   if (!finer_won && base > 1) {
-    Result<double> coarser = trial(base - 1);
-    if (!coarser.ok()) return coarser.status();
+    if (Status s = trial(base - 1); !s.ok()) return s;
   }
   return best;
 }
@@ -759,7 +760,7 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
     lo = lo.cwiseMin(p);
     hi = hi.cwiseMax(p);
   }
-  const bool split_input = options.color && work.hasColors() && !options.joint_color;
+  const bool split_input = splitColour(options, work);
   if (split_input && !(options.color_share < 1.0))
     return Status(ErrorCode::kInvalidArgument, "compress: the colour share must be below 1 (negative: automatic)");
   if (split_input && !(options.color_importance >= 0.0))
