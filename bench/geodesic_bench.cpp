@@ -105,7 +105,7 @@ struct Input {
 };
 
 void tableTwo(const std::vector<Input>& inputs) {
-  std::printf("\n## Table 2: graph build (median of 3), one-source runs (median over 11 sources): Dijkstra with a binary heap, a radix heap and buckets; refined (radix heap)\n\n");
+  std::printf("\n## Table 2: graph build (median of 3), one-source runs (median over 11 sources): Dijkstra with a binary heap, a radix heap and buckets; refined (buckets)\n\n");
   std::printf("| input | surfels | edges | components | graph build ms | Dijkstra heap ms | Dijkstra radix ms | Dijkstra buckets ms | refined ms | refined / radix | refined / buckets | graph MB | build peak MB |\n");
   std::printf("|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
   for (const Input& in : inputs) {
@@ -119,8 +119,9 @@ void tableTwo(const std::vector<Input>& inputs) {
       std::printf("| %s | %s |\n", in.name.c_str(), graph.status().toString().c_str());
       continue;
     }
-    // One run of each kind from each of 11 spread sources, interleaved so that the machine's
-    // drift hits all of them alike; medians.
+    // From each of 11 spread sources, three runs of each kind back to back (the median of the
+    // three: each solver with its own data in cache, as when many sources are run), the kinds
+    // interleaved so that the machine's drift hits all of them alike; medians over the sources.
     sw::DijkstraSolver heap(*graph, sw::QueueKind::kBinaryHeap), radix(*graph, sw::QueueKind::kRadixHeap),
         buckets(*graph, sw::QueueKind::kBuckets);
     sw::RefinedGeodesicSolver refined(in.surfels, *graph);
@@ -131,10 +132,10 @@ void tableTwo(const std::vector<Input>& inputs) {
     std::vector<double> heap_runs, radix_runs, bucket_runs, refined_runs;
     for (std::size_t k = 0; k < 11; ++k) {
       const uint32_t source = static_cast<uint32_t>(in.surfels.size() * k / 11);
-      heap_runs.push_back(medianMs(1, [&] { heap.run(source); }));
-      radix_runs.push_back(medianMs(1, [&] { radix.run(source); }));
-      bucket_runs.push_back(medianMs(1, [&] { buckets.run(source); }));
-      refined_runs.push_back(medianMs(1, [&] { refined.run(source); }));
+      heap_runs.push_back(medianMs(3, [&] { heap.run(source); }));
+      radix_runs.push_back(medianMs(3, [&] { radix.run(source); }));
+      bucket_runs.push_back(medianMs(3, [&] { buckets.run(source); }));
+      refined_runs.push_back(medianMs(3, [&] { refined.run(source); }));
     }
     auto median = [](std::vector<double> v) {
       std::sort(v.begin(), v.end());

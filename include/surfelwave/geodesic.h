@@ -95,8 +95,10 @@ std::vector<float> distanceRows(const SurfelGraph& graph, std::span<const uint32
 // vertex can also be reached through a triangle of its tangent-plane neighbour fan, by the
 // point-source ("virtual source") update of fast marching: the triangle (a, b, v) is unfolded,
 // the source is placed where circles of radii d_a, d_b around a and b meet, and v gets the
-// straight-line distance when that line crosses the edge ab. Exact on planes; on curved surfaces
-// the error is that of the unfolding.
+// straight-line distance when that line crosses the edge ab. Near exact on planes (the keys of
+// one bucket of the queue are taken in any order, which leaves 4e-5 on a regular grid); on
+// curved surfaces the error is that of the unfolding. Keeps its own copy of the graph, 48 bytes
+// per directed edge.
 struct RefinedGeodesicOptions {
   int fan_size = 10;  // neighbours (nearest first) forming each vertex's fan
 };

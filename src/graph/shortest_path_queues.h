@@ -119,6 +119,14 @@ class BucketQueue {
     --size_;
     return top;
   }
+  // The vertex the next pop() returns if no push comes first and the bucket being emptied is
+  // not empty (for prefetching).
+  bool peekSameBucket(uint32_t& v) const {
+    const auto& bucket = buckets_[current_];
+    if (bucket.empty()) return false;
+    v = bucket.back().second;
+    return true;
+  }
 
  private:
   // The first occupied bucket at or after b, cyclically (one exists: the queue is not empty).

@@ -39,6 +39,7 @@
 
 #include "surfelwave/metrics.h"
 #include "util/knn.h"
+#include "util/morton.h"
 
 // GCC notes that 32-byte vectors are passed differently with and without AVX; the functions that
 // take them are always inlined, so no such call exists.
@@ -105,37 +106,15 @@ using LaneBits = uint64_t __attribute__((vector_size(kLanes * sizeof(uint64_t)))
   return LaneBits{} - (((LaneBits)a - b_bits) >> 63);
 }
 
-// Spreads the low 21 bits of v to every third bit.
-uint64_t spreadBits(uint64_t v) {
-  v &= 0x1fffff;
-  v = (v | v << 32) & 0x1f00000000ffffull;
-  v = (v | v << 16) & 0x1f0000ff0000ffull;
-  v = (v | v << 8) & 0x100f00f00f00f00full;
-  v = (v | v << 4) & 0x10c30c30c30c30c3ull;
-  v = (v | v << 2) & 0x1249249249249249ull;
-  return v;
-}
-
 // One set's MLS surface: its samples in Morton order, a k-d tree over them and each sample's h.
 // Not movable: the tree points at `position`.
 class MlsSurface {
  public:
-  MlsSurface(const SurfelSet& set, double factor) : order_(set.size()) {
+  MlsSurface(const SurfelSet& set, double factor) : order_(mortonOrder(set.position)) {
     const std::size_t n = set.size();
-    const BoundingBox box = boundingBox(set.position);
-    const Eigen::Vector3d extent = (box.max - box.min).cwiseMax(Eigen::Vector3d::Constant(1e-300));
-    std::vector<std::pair<uint64_t, uint32_t>> keyed(n);
-    for (std::size_t i = 0; i < n; ++i) {
-      const Eigen::Vector3d u = ((set.position[i] - box.min).cwiseQuotient(extent) * 2097151.0).cwiseMax(0.0);
-      keyed[i] = {spreadBits(static_cast<uint64_t>(u.x())) | spreadBits(static_cast<uint64_t>(u.y())) << 1 |
-                      spreadBits(static_cast<uint64_t>(u.z())) << 2,
-                  static_cast<uint32_t>(i)};
-    }
-    std::sort(keyed.begin(), keyed.end());
     position_.resize(n);
     normal_.resize(n);
     for (std::size_t k = 0; k < n; ++k) {
-      order_[k] = keyed[k].second;
       position_[k] = set.position[order_[k]];
       normal_[k] = set.normal[order_[k]];
     }
