@@ -666,8 +666,10 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
 }
 
 // The automatic grid level (CompressOptions::level_offset unset). Candidates: J, the first level
-// with more vertices than surfels; J + 1 when its grid has at most kMaxVerticesPerSurfel vertices
-// per surfel and at most kMaxTrialVertices; J − 1 when J + 1 is not better. Each is coded as the
+// with more vertices than surfels, and J − 1; J + 1 when J beat J − 1 and its grid has at most
+// kMaxVerticesPerSurfel vertices per surfel and at most kMaxTrialVertices (the score has been
+// unimodal in the level on every shared model, and J + 1 is the dearest trial: skipping it where
+// the coarser grid wins halves the bunny's search). Each is coded as the
 // file's geometry would be (at the geometry's part of the budget, with the fixed colour share
 // 0.25 when the share is automatic), decoded and scored by E_RMS² · D2 MSE: the geometric mean of
 // the paper's measure and pc_error's, so that a dB of either counts the same. Returns the best
@@ -726,14 +728,13 @@ Result<LevelChoice> chooseLevel(const Prepared& prepared, const CompressOptions&
     return Status();
   };
   if (Status s = trial(base); !s.ok()) return s;
-  bool finer_won = false;
-  if (base < kMaxLevel && double(Icosphere::vertexCount(base + 1)) <= kMaxVerticesPerSurfel * double(n) &&
+  if (base > 1) {
+    if (Status s = trial(base - 1); !s.ok()) return s;
+  }
+  if (best.level == base && base < kMaxLevel &&
+      double(Icosphere::vertexCount(base + 1)) <= kMaxVerticesPerSurfel * double(n) &&
       Icosphere::vertexCount(base + 1) <= kMaxTrialVertices) {
     if (Status s = trial(base + 1); !s.ok()) return s;
-    finer_won = best.level == base + 1;
-  }
-  if (!finer_won && base > 1) {
-    if (Status s = trial(base - 1); !s.ok()) return s;
   }
   return best;
 }

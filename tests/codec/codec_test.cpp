@@ -261,6 +261,34 @@ TEST(Codec, TheAutomaticLevelKeepsTheBestOfItsCandidates) {
   }
 }
 
+// 2000 surfels: J = 4 and J + 1 (10242 vertices) is within 8 per surfel. J + 1 is tried only when
+// J beat J − 1; the file is the best of the levels tried.
+TEST(Codec, TheFinerLevelIsTriedOnlyWhenTheBaseBeatsTheCoarser) {
+  Result<Mesh> mesh = generateMesh("blob", 64);
+  ASSERT_TRUE(mesh.ok());
+  Result<SurfelSet> input = surfelize(*mesh, {.count = 2000, .seed = 5});
+  ASSERT_TRUE(input.ok());
+  for (std::size_t bytes : {250, 2500}) {
+    CompressOptions options;
+    options.bytes = bytes;
+    options.color = false;
+    CompressReport report;
+    Result<std::vector<uint8_t>> automatic = compress(*input, options, &report);
+    ASSERT_TRUE(automatic.ok()) << automatic.status().toString();
+    double score[3];
+    for (int offset : {-1, 0, 1}) {
+      options.level_offset = offset;
+      Result<std::vector<uint8_t>> fixed = compress(*input, options);
+      ASSERT_TRUE(fixed.ok());
+      score[offset + 1] = levelScore(*input, *fixed);
+    }
+    const bool base_won = score[1] < score[0];
+    EXPECT_EQ(report.level_trials, base_won ? 3 : 2) << bytes;
+    const double best = base_won ? std::min(score[1], score[2]) : score[0];
+    EXPECT_EQ(levelScore(*input, *automatic), best) << bytes;
+  }
+}
+
 // With max_error the level is J. This target once hung the search: it narrowed to sizes 136 and
 // 138, whose rounded-down geometric mean is 136 again.
 TEST(Codec, MaxErrorSearchEndsOnAdjacentSizesAndKeepsTheBaseLevel) {
