@@ -573,11 +573,13 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
     // The embedded stream makes every size a valid file: bisect the size (in log steps of 1 %)
     // for the smallest whose decoded surface has E_RMS ≤ max_error.
     clock.begin("rate search", 0.9);
+    Result<MlsReference> reference = MlsReference::prepare(work);
+    if (!reference.ok()) return reference.status();
     auto errorOf = [&](const std::vector<uint8_t>& candidate) -> Result<double> {
       ++r.rate_search_steps;
       Result<DecodedSurface> decoded = decompress(candidate.data(), candidate.size());
       if (!decoded.ok()) return decoded.status();
-      Result<MlsError> e = mlsError(work, decoded->surfels);
+      Result<MlsError> e = reference->against(decoded->surfels);
       if (!e.ok()) return e.status();
       return e->e_rms;
     };
@@ -700,6 +702,8 @@ Result<LevelChoice> chooseLevel(const Prepared& prepared, const CompressOptions&
     geometry.bytes = containerHeaderSize(3) + std::size_t(double(limit > header ? limit - header : 0) * (1.0 - share));
   }
   const int base = gridLevelFor(n, 0);
+  Result<MlsReference> reference = MlsReference::prepare(work);
+  if (!reference.ok()) return reference.status();
   LevelChoice best;
   double best_score = std::numeric_limits<double>::infinity();
   // Scores `level` and keeps it if it is the best so far. A level other than the base that
@@ -713,7 +717,7 @@ Result<LevelChoice> chooseLevel(const Prepared& prepared, const CompressOptions&
     ++r.level_trials;
     Result<DecodedSurface> decoded = decompress(file->data(), file->size());
     if (!decoded.ok()) return decoded.status();
-    Result<MlsError> e = mlsError(work, decoded->surfels);
+    Result<MlsError> e = reference->against(decoded->surfels);
     if (!e.ok()) return e.status();
     Result<PointMetrics> m = pointMetrics(work, decoded->surfels);
     if (!m.ok()) return m.status();

@@ -5,6 +5,7 @@
 
 #include <Eigen/Core>
 #include <cstddef>
+#include <memory>
 #include <vector>
 
 #include "surfelwave/status.h"
@@ -109,6 +110,25 @@ struct MlsError {
 // about three passes over the ~190 samples within 3h. Parallel over points; identical for any
 // thread count (and with or without AVX2).
 Result<MlsError> mlsError(const SurfelSet& reference, const SurfelSet& test, const MlsErrorOptions& options = {});
+
+// The reference's half of mlsError, prepared once for measuring many test sets against it (the
+// codec's level and rate searches): its MLS surface and each of its points projected onto it.
+// against(test) equals mlsError(reference, test, options) bit for bit; prepare fails as mlsError
+// does on a bad reference or options. The reference set need not outlive it.
+class MlsReference {
+ public:
+  static Result<MlsReference> prepare(const SurfelSet& reference, const MlsErrorOptions& options = {});
+  Result<MlsError> against(const SurfelSet& test) const;
+
+  MlsReference(MlsReference&&) noexcept;
+  MlsReference& operator=(MlsReference&&) noexcept;
+  ~MlsReference();
+
+ private:
+  MlsReference();
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
 
 // Π_S(x) for each of `points` (input units, any number): the projection above onto the MLS surface
 // of `surface` (needs normals, at least 2 points), with h taken at the sample nearest each point.

@@ -394,50 +394,77 @@ struct DirectedResult {
   std::size_t not_converged = 0, isolated = 0;
 };
 
-// d(A, B) of eq. 5; per_point (in A's original order) receives eq. 4 for every point of A.
-DirectedResult directedError(const MlsSurface& own, const MlsSurface& other, std::vector<double>& per_point) {
+// Each point of a set projected onto its own set's surface (the q = Π_own(a) of eq. 4), with the
+// chunks of the Morton order that the projections share (they depend on the data only, so the
+// work and its rounding are the same for any number of threads).
+struct OwnFeet {
+  std::vector<uint32_t> chunk_begin;  // chunk c is [chunk_begin[c], chunk_begin[c + 1])
+  std::vector<Projection> feet;       // in the surface's sorted order
+};
+
+OwnFeet ownFeet(const MlsSurface& own) {
+  const std::size_t n = own.size();
+  OwnFeet out;
+  for (std::size_t k = 0; k < n; ++k) {
+    const uint32_t first = out.chunk_begin.empty() ? 0 : out.chunk_begin.back();
+    if (out.chunk_begin.empty() || k - first == kChunk ||
+        (own.position(k) - own.position(first)).norm() > kChunkRadius * own.bandwidth(first))
+      out.chunk_begin.push_back(static_cast<uint32_t>(k));
+  }
+  const auto chunks = static_cast<std::ptrdiff_t>(out.chunk_begin.size());
+  out.chunk_begin.push_back(static_cast<uint32_t>(n));
+  out.feet.resize(n);
+#pragma omp parallel
+  {
+    Workspace ws;
+    std::array<Eigen::Vector3d, kChunk> points;
+    std::array<double, kChunk> h{};
+#pragma omp for schedule(dynamic, 4)
+    for (std::ptrdiff_t chunk = 0; chunk < chunks; ++chunk) {
+      const uint32_t begin = out.chunk_begin[chunk];
+      const std::size_t count = out.chunk_begin[chunk + 1] - begin;
+      for (std::size_t i = 0; i < count; ++i) {
+        points[i] = own.position(begin + i);
+        h[i] = own.bandwidth(begin + i);
+      }
+      gatherChunk(own, points.data(), h.data(), count, ws);
+      for (std::size_t i = 0; i < count; ++i)
+        out.feet[begin + i] = project(own, points[i], static_cast<uint32_t>(begin + i), ws);
+    }
+  }
+  return out;
+}
+
+// d(A, B) of eq. 5 from A's own feet; per_point (in A's original order) receives eq. 4 for every
+// point of A.
+DirectedResult directedError(const MlsSurface& own, const OwnFeet& own_feet, const MlsSurface& other,
+                             std::vector<double>& per_point) {
   const std::size_t n = own.size();
   per_point.assign(n, 0.0);
   std::size_t not_converged = 0, isolated = 0;
-  // Chunk boundaries depend on the data only, so the work (and its rounding) is the same for any
-  // number of threads.
-  std::vector<uint32_t> chunk_begin;
-  for (std::size_t k = 0; k < n; ++k) {
-    const uint32_t first = chunk_begin.empty() ? 0 : chunk_begin.back();
-    if (chunk_begin.empty() || k - first == kChunk ||
-        (own.position(k) - own.position(first)).norm() > kChunkRadius * own.bandwidth(first))
-      chunk_begin.push_back(static_cast<uint32_t>(k));
-  }
-  const auto chunks = static_cast<std::ptrdiff_t>(chunk_begin.size());
-  chunk_begin.push_back(static_cast<uint32_t>(n));
+  const auto chunks = static_cast<std::ptrdiff_t>(own_feet.chunk_begin.size() - 1);
 #pragma omp parallel reduction(+ : not_converged, isolated)
   {
     Workspace ws;
     std::array<Eigen::Vector3d, kChunk> points;
     std::array<double, kChunk> h{};
     std::array<uint32_t, kChunk> sample{};
-    std::array<Projection, kChunk> feet;
 #pragma omp for schedule(dynamic, 4)
     for (std::ptrdiff_t chunk = 0; chunk < chunks; ++chunk) {
-      const uint32_t begin = chunk_begin[chunk];
-      const std::size_t count = chunk_begin[chunk + 1] - begin;
+      const uint32_t begin = own_feet.chunk_begin[chunk];
+      const std::size_t count = own_feet.chunk_begin[chunk + 1] - begin;
       for (std::size_t i = 0; i < count; ++i) {
-        points[i] = own.position(begin + i);
-        h[i] = own.bandwidth(begin + i);
-      }
-      gatherChunk(own, points.data(), h.data(), count, ws);
-      for (std::size_t i = 0; i < count; ++i) feet[i] = project(own, points[i], static_cast<uint32_t>(begin + i), ws);
-      for (std::size_t i = 0; i < count; ++i) {
-        sample[i] = other.nearest(points[i]);
-        points[i] = feet[i].point;
+        sample[i] = other.nearest(own.position(begin + i));
+        points[i] = own_feet.feet[begin + i].point;
         h[i] = other.bandwidth(sample[i]);
       }
       gatherChunk(other, points.data(), h.data(), count, ws);
       for (std::size_t i = 0; i < count; ++i) {
+        const Projection& foot = own_feet.feet[begin + i];
         const Projection image = project(other, points[i], sample[i], ws);
-        per_point[own.originalIndex(begin + i)] = (feet[i].point - image.point).norm();
-        not_converged += !feet[i].converged + !image.converged;
-        isolated += feet[i].isolated + image.isolated;
+        per_point[own.originalIndex(begin + i)] = (foot.point - image.point).norm();
+        not_converged += !foot.converged + !image.converged;
+        isolated += foot.isolated + image.isolated;
       }
     }
   }
@@ -448,28 +475,50 @@ DirectedResult directedError(const MlsSurface& own, const MlsSurface& other, std
 
 }  // namespace
 
-Result<MlsError> mlsError(const SurfelSet& reference, const SurfelSet& test, const MlsErrorOptions& options) {
-  if (Status s = checkSurfaceSet(reference, "reference"); !s.ok()) return s;
-  if (Status s = checkSurfaceSet(test, "test"); !s.ok()) return s;
-  if (Status s = checkFactor(options); !s.ok()) return s;
+struct MlsReference::Impl {
+  BoundingBox box;
+  std::unique_ptr<MlsSurface> surface;
+  OwnFeet feet;
+  MlsErrorOptions options;
+};
 
+Result<MlsReference> MlsReference::prepare(const SurfelSet& reference, const MlsErrorOptions& options) {
+  if (Status s = checkSurfaceSet(reference, "reference"); !s.ok()) return s;
+  if (Status s = checkFactor(options); !s.ok()) return s;
+  MlsReference out;
+  out.impl_ = std::make_unique<Impl>();
+  out.impl_->box = boundingBox(reference.position);
+  if (!(out.impl_->box.diagonal() > 0.0))
+    return Status(ErrorCode::kInvalidArgument, "MLS error: all reference points coincide (d_bb = 0)");
+  out.impl_->surface = std::make_unique<MlsSurface>(reference, options.bandwidth_factor);
+  if (!out.impl_->surface->valid()) return Status(ErrorCode::kInvalidArgument, "MLS error: all reference points coincide");
+  out.impl_->feet = ownFeet(*out.impl_->surface);
+  out.impl_->options = options;
+  return out;
+}
+
+MlsReference::MlsReference() = default;
+MlsReference::~MlsReference() = default;
+MlsReference::MlsReference(MlsReference&&) noexcept = default;
+MlsReference& MlsReference::operator=(MlsReference&&) noexcept = default;
+
+Result<MlsError> MlsReference::against(const SurfelSet& test) const {
+  if (Status s = checkSurfaceSet(test, "test"); !s.ok()) return s;
+  const Impl& ref = *impl_;
   MlsError e;
-  const BoundingBox a = boundingBox(reference.position), b = boundingBox(test.position);
+  const BoundingBox& a = ref.box;
+  const BoundingBox b = boundingBox(test.position);
   const Eigen::Vector3d overlap = (a.max.cwiseMin(b.max) - a.min.cwiseMax(b.min)).cwiseMax(0.0);
   e.d_bb = overlap.norm();
   if (!(e.d_bb > 0.0)) {
     e.d_bb = a.diagonal();
     e.d_bb_from_reference = true;
   }
-  if (!(e.d_bb > 0.0))
-    return Status(ErrorCode::kInvalidArgument, "MLS error: all reference points coincide (d_bb = 0)");
-
-  const MlsSurface ref_surface(reference, options.bandwidth_factor), test_surface(test, options.bandwidth_factor);
-  if (!ref_surface.valid() || !test_surface.valid())
-    return Status(ErrorCode::kInvalidArgument,
-                  std::string("MLS error: all ") + (ref_surface.valid() ? "test" : "reference") + " points coincide");
-  const DirectedResult forward = directedError(ref_surface, test_surface, e.per_point_ref);
-  const DirectedResult backward = directedError(test_surface, ref_surface, e.per_point_test);
+  const MlsSurface test_surface(test, ref.options.bandwidth_factor);
+  if (!test_surface.valid()) return Status(ErrorCode::kInvalidArgument, "MLS error: all test points coincide");
+  const OwnFeet test_feet = ownFeet(test_surface);
+  const DirectedResult forward = directedError(*ref.surface, ref.feet, test_surface, e.per_point_ref);
+  const DirectedResult backward = directedError(test_surface, test_feet, *ref.surface, e.per_point_test);
   e.ref_to_test = forward.rms;
   e.test_to_ref = backward.rms;
   e.e_rms = std::max(e.ref_to_test, e.test_to_ref) / e.d_bb;
@@ -477,6 +526,14 @@ Result<MlsError> mlsError(const SurfelSet& reference, const SurfelSet& test, con
   e.not_converged = forward.not_converged + backward.not_converged;
   e.isolated = forward.isolated + backward.isolated;
   return e;
+}
+
+Result<MlsError> mlsError(const SurfelSet& reference, const SurfelSet& test, const MlsErrorOptions& options) {
+  if (Status s = checkSurfaceSet(reference, "reference"); !s.ok()) return s;
+  if (Status s = checkSurfaceSet(test, "test"); !s.ok()) return s;
+  Result<MlsReference> prepared = MlsReference::prepare(reference, options);
+  if (!prepared.ok()) return prepared.status();
+  return prepared->against(test);
 }
 
 Result<std::vector<Eigen::Vector3d>> mlsProject(const SurfelSet& surface, const std::vector<Eigen::Vector3d>& points,

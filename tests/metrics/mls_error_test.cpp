@@ -203,6 +203,31 @@ TEST(MlsError, SameResultForAnyThreadCount) {
   EXPECT_GT(one->e_rms, 0.0);
 }
 
+// One prepared reference serves many test sets: each measure, in any order, is the one a fresh
+// mlsError gives; a bad reference fails in prepare as in mlsError.
+TEST(MlsError, APreparedReferenceMeasuresEachTestAsAFreshCallDoes) {
+  const SurfelSet ref = fibonacciEllipsoid(3000);
+  const SurfelSet near = offsetAlongNormals(ref, 0.002), sphere = fibonacciSphere(2000, 0.9);
+  Result<MlsReference> prepared = MlsReference::prepare(ref);
+  ASSERT_TRUE(prepared.ok());
+  for (int round = 0; round < 2; ++round)
+    for (const SurfelSet* test : {&near, &sphere, &ref}) {
+      Result<MlsError> reused = prepared->against(*test), fresh = mlsError(ref, *test);
+      ASSERT_TRUE(reused.ok() && fresh.ok());
+      EXPECT_EQ(reused->e_rms, fresh->e_rms);
+      EXPECT_EQ(reused->per_point_ref, fresh->per_point_ref);
+      EXPECT_EQ(reused->per_point_test, fresh->per_point_test);
+      EXPECT_EQ(reused->d_bb, fresh->d_bb);
+    }
+  EXPECT_LT(prepared->against(ref)->e_rms, 1e-6);  // 0 up to the projections' stopping tolerance
+  EXPECT_GT(prepared->against(sphere)->e_rms, 0.01);
+  SurfelSet bare = ref;
+  bare.normal.clear();
+  EXPECT_EQ(MlsReference::prepare(bare).status().code(), ErrorCode::kMissingProperty);
+  EXPECT_EQ(prepared->against(bare).status().code(), ErrorCode::kMissingProperty);
+  EXPECT_EQ(MlsReference::prepare(ref, {.bandwidth_factor = -1.0}).status().code(), ErrorCode::kInvalidArgument);
+}
+
 TEST(MlsError, RealModelAgainstItselfIsZero) {
   const std::filesystem::path path = std::filesystem::path(SURFELWAVE_SHARED_DATA) / "bunny" / "bunny.off";
   if (!std::filesystem::exists(path)) GTEST_SKIP() << "shared model missing: " << path;
