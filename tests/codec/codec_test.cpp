@@ -219,7 +219,9 @@ TEST(Codec, AHoleIsTrimmedByTheMaskAndAClosedSurfaceSendsNone) {
   EXPECT_LT(directedRms(a.surfels, open), directedRms(b.surfels, open));
 
   CompressReport closed;
-  Result<std::vector<uint8_t>> whole = compress(blob(), CompressOptions{.bytes = 3000}, &closed);
+  CompressOptions at_3000;
+  at_3000.bytes = 3000;
+  Result<std::vector<uint8_t>> whole = compress(blob(), at_3000, &closed);
   ASSERT_TRUE(whole.ok());
   EXPECT_EQ(closed.trimmed_vertices, 0u);
   EXPECT_EQ((*whole)[15] & kFlagTrimMaskForTests, 0);
@@ -254,7 +256,9 @@ TEST(Codec, TheAutomaticLevelKeepsTheBestOfItsCandidates) {
       Result<std::vector<uint8_t>> fixed = compress(blob(), options, &fixed_report);
       ASSERT_TRUE(fixed.ok());
       EXPECT_EQ(fixed_report.level_trials, 0);
-      if (fixed_report.level == report.level) EXPECT_EQ(*fixed, *automatic) << bytes << " " << offset;
+      if (fixed_report.level == report.level) {
+        EXPECT_EQ(*fixed, *automatic) << bytes << " " << offset;
+      }
       best = std::min(best, levelScore(blob(), *fixed));
     }
     EXPECT_EQ(levelScore(blob(), *automatic), best) << bytes;
@@ -325,8 +329,10 @@ TEST(Codec, MaxErrorFindsASmallFileThatMeetsIt) {
   EXPECT_DOUBLE_EQ(e->e_rms, report.e_rms);
   // About 2 % fewer bytes miss the target (the search stops at 1 % steps; E_RMS is not
   // strictly monotone in the size, so allow one near miss).
-  Result<std::vector<uint8_t>> smaller =
-      compress(blob(), CompressOptions{.bytes = file->size() * 97 / 100, .level_offset = 0});
+  CompressOptions smaller_options;
+  smaller_options.bytes = file->size() * 97 / 100;
+  smaller_options.level_offset = 0;
+  Result<std::vector<uint8_t>> smaller = compress(blob(), smaller_options);
   ASSERT_TRUE(smaller.ok());
   Result<MlsError> worse = mlsError(blob(), decoded(*smaller).surfels);
   EXPECT_GT(worse->e_rms, 0.9 * report.e_rms);

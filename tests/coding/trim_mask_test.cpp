@@ -16,7 +16,9 @@ TEST(TrimMask, RegionsPartitionTheGridUnderTheMaskLevel) {
   for (std::size_t v = 0; v < owner.size(); ++v) {
     ASSERT_GE(owner[v], 0);
     ASSERT_LT(owner[v], mask_vertices);
-    if (int32_t(v) < mask_vertices) EXPECT_EQ(owner[v], int32_t(v));
+    if (int32_t(v) < mask_vertices) {
+      EXPECT_EQ(owner[v], int32_t(v));
+    }
     ++size[std::size_t(owner[v])];
   }
   // A region is its owner plus at most 4 + 16 descendants, and lies near it on the sphere.
