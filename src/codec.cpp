@@ -671,11 +671,11 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
 // with more vertices than surfels, and J − 1; J + 1 when J beat J − 1 and its grid has at most
 // kMaxVerticesPerSurfel vertices per surfel and at most kMaxTrialVertices (the score has been
 // unimodal in the level on every shared model, and J + 1 is the dearest trial: skipping it where
-// the coarser grid wins halves the bunny's search). Each is coded as the
-// file's geometry would be (at the geometry's part of the budget, with the fixed colour share
-// 0.25 when the share is automatic), decoded and scored by E_RMS² · D2 MSE: the geometric mean of
-// the paper's measure and pc_error's, so that a dB of either counts the same. Returns the best
-// level, with its trial file and report when the trial was the whole file (no split colour).
+// the coarser grid wins halves the bunny's search). Each is coded as the file's geometry would be
+// (at the geometry's part of the budget, with the fixed colour share 0.25 when the share is
+// automatic), decoded and scored by E_RMS² · D2 MSE: the geometric mean of the paper's measure
+// and pc_error's, so that a dB of either counts the same. Returns the best level, with its trial
+// file and report when the trial was the whole file (no split colour).
 // E_RMS costs more with larger sets and far more where a crushed map piles decoded points up (20 s
 // for one trial on the armadillo surfelized at 134k), so compress searches only inputs of at most
 // kMaxSearchSurfels whose J grid has at most kMaxTrialVertices.

@@ -66,6 +66,13 @@ inline double pointSourceUpdate(const UpdateTriangle& t, double da, double db) {
   return valid ? r : std::numeric_limits<double>::infinity();
 }
 
+// Asks for the cache lines of [begin, end) ahead of their use.
+template <class T>
+void prefetchRange(const T* begin, const T* end) {
+  for (const char *p = reinterpret_cast<const char*>(begin), *q = reinterpret_cast<const char*>(end); p < q; p += 64)
+    __builtin_prefetch(p);
+}
+
 }  // namespace
 
 struct RefinedGeodesicSolver::Impl {
@@ -214,14 +221,8 @@ struct RefinedGeodesicSolver::Impl {
       if constexpr (std::is_same_v<Queue, BucketQueue>) {
         uint32_t next;  // the vertex scanned next, unless a push comes first
         if (queue.peekSameBucket(next)) {
-          for (const char *p = reinterpret_cast<const char*>(edge + offsets[next]),
-                          *end = reinterpret_cast<const char*>(edge + offsets[next + 1]);
-               p < end; p += 64)
-            __builtin_prefetch(p);
-          for (const char *p = reinterpret_cast<const char*>(triangles + offsets[next]),
-                          *end = reinterpret_cast<const char*>(triangles + offsets[next + 1]);
-               p < end; p += 64)
-            __builtin_prefetch(p);
+          prefetchRange(edge + offsets[next], edge + offsets[next + 1]);
+          prefetchRange(triangles + offsets[next], triangles + offsets[next + 1]);
         }
       }
       // Three passes without a data-dependent branch, then the relaxation: (1) the edges to

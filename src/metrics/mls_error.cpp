@@ -529,6 +529,7 @@ Result<MlsError> MlsReference::against(const SurfelSet& test) const {
 }
 
 Result<MlsError> mlsError(const SurfelSet& reference, const SurfelSet& test, const MlsErrorOptions& options) {
+  // Both sets before the options (prepare checks the reference and the options again, cheaply).
   if (Status s = checkSurfaceSet(reference, "reference"); !s.ok()) return s;
   if (Status s = checkSurfaceSet(test, "test"); !s.ok()) return s;
   Result<MlsReference> prepared = MlsReference::prepare(reference, options);

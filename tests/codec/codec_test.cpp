@@ -266,7 +266,8 @@ TEST(Codec, TheAutomaticLevelKeepsTheBestOfItsCandidates) {
 }
 
 // 2000 surfels: J = 4 and J + 1 (10242 vertices) is within 8 per surfel. J + 1 is tried only when
-// J beat J − 1; the file is the best of the levels tried.
+// J beat J − 1; the file is the best of the levels tried. (On this smooth blob J beats J − 1 at
+// both rates, so the branch where the coarser grid wins is not exercised here.)
 TEST(Codec, TheFinerLevelIsTriedOnlyWhenTheBaseBeatsTheCoarser) {
   Result<Mesh> mesh = generateMesh("blob", 64);
   ASSERT_TRUE(mesh.ok());

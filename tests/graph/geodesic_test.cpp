@@ -268,6 +268,23 @@ TEST(Geodesic, GraphBeatsThePapersTableOneAndRefinedIsBelowOnePercent) {
   }
 }
 
+// A surfel 1e-6 from another makes the edge lengths span more than the buckets hold (4093×): the
+// refined solver then runs on the radix heap, as accurate as with the buckets.
+TEST(Geodesic, RefinedFallsBackToTheRadixHeapWhenEdgeLengthsSpanTooMuch) {
+  SurfelSet s = analyticSurfels(AnalyticShape::kPlane, Sampling::kRandom);
+  s.position.push_back(s.position[7] + Eigen::Vector3d(1e-6, 0.0, 0.0));
+  s.normal.push_back(s.normal[7]);
+  s.radius.push_back(s.radius[7]);
+  Result<SurfelGraph> g = buildSurfelGraph(s);
+  ASSERT_TRUE(g.ok());
+  const auto [shortest, longest] = std::minmax_element(g->weights.begin(), g->weights.end());
+  ASSERT_GT(*longest / *shortest, 4096.0);
+  RefinedGeodesicSolver refined(s, *g);
+  const double e_refined = rms(s, AnalyticShape::kPlane, [&](uint32_t src) { return refined.run(src); });
+  EXPECT_LT(e_refined, 0.01);
+  EXPECT_NEAR(refined.run(7)[s.size() - 1], 1e-6, 1e-12);
+}
+
 TEST(Geodesic, RefinedDistancesNeverGoBelowTheStraightLine) {
   const SurfelSet s = analyticSurfels(AnalyticShape::kPlane, Sampling::kRandom, 4);
   Result<SurfelGraph> g = buildSurfelGraph(s);
