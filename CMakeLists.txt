@@ -69,6 +69,9 @@ target_include_directories(surfelwave
 target_link_libraries(surfelwave
   PUBLIC Eigen3::Eigen
   PRIVATE $<BUILD_INTERFACE:nanoflann::nanoflann> PNG::PNG OpenMP::OpenMP_CXX)
+# The stress pair loop of the fold-free map vectorises only when sqrt need not set errno and masked
+# arithmetic may be done speculatively (no traps); both leave every value unchanged.
+set_source_files_properties(${CMAKE_SOURCE_DIR}/src/mapping/fold_free.cpp PROPERTIES COMPILE_OPTIONS "-fno-math-errno;-fno-trapping-math;-ffp-contract=off;-Wno-psabi")
 
 add_executable(surfelwave-cli tools/surfelwave.cpp)
 set_target_properties(surfelwave-cli PROPERTIES OUTPUT_NAME surfelwave RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})

@@ -55,10 +55,16 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdlib>
+#include <cstring>
 #include <limits>
+#include <memory>
 #include <numbers>
 #include <numeric>
 #include <queue>
+#include <string>
+
+#include <omp.h>
 
 #include "surfelwave/mapping.h"
 #include "surfelwave/prep.h"
@@ -246,6 +252,213 @@ void mirror(SpherePoints& x) {
   for (Vec3& p : x) p.x() = -p.x();
 }
 
+// ---- The pair loop of the relative stress, in vectors ----
+//
+// One block of points against one reference at a time, the points held as separate arrays so
+// that L of them go through the loop together (GCC vector extensions; L = 8, 4 or 2 as the CPU
+// has AVX-512, AVX2 or only SSE2). Each lane repeats the operations of the scalar code in its
+// order, masked pairs contribute exact zeros, and the sums over the block run in point order:
+// the results are bit-identical to the scalar loop and the same on every CPU.
+#define SW_INLINE [[gnu::always_inline]] inline
+
+template <std::size_t L>
+struct VectorTypes;
+#define SW_VECTOR_TYPES(L)                                                                     \
+  template <>                                                                                  \
+  struct VectorTypes<L> {                                                                      \
+    typedef double V __attribute__((vector_size(8 * L)));                                      \
+    typedef long long Mask __attribute__((vector_size(8 * L))); /* comparisons: all ones or 0 */ \
+    typedef float F __attribute__((vector_size(4 * L)));                                       \
+  };
+SW_VECTOR_TYPES(2)
+SW_VECTOR_TYPES(4)
+SW_VECTOR_TYPES(8)
+#undef SW_VECTOR_TYPES
+
+template <std::size_t L>
+struct Lanes {
+  using V = typename VectorTypes<L>::V;
+  using Mask = typename VectorTypes<L>::Mask;
+  using F = typename VectorTypes<L>::F;
+  SW_INLINE static V load(const double* p) {
+    V v;
+    std::memcpy(&v, p, sizeof v);
+    return v;
+  }
+  SW_INLINE static void store(double* p, V v) { std::memcpy(p, &v, sizeof v); }
+  SW_INLINE static V loadFloats(const float* p) {
+    F f;
+    std::memcpy(&f, p, sizeof f);
+    return __builtin_convertvector(f, V);
+  }
+  SW_INLINE static V splat(double x) { return V{} + x; }
+  SW_INLINE static V select(Mask m, V a, V b) { return m ? a : b; }
+  // Through an array: GCC makes one vector square root of this loop, not of one over v[l].
+  SW_INLINE static V sqrt(V v) {
+    double a[L];
+    std::memcpy(a, &v, sizeof v);
+    for (std::size_t l = 0; l < L; ++l) a[l] = std::sqrt(a[l]);
+    std::memcpy(&v, a, sizeof v);
+    return v;
+  }
+  // arcFromSinCos, lane by lane.
+  SW_INLINE static V arc(V s, V c) {
+    const V zero{};
+    const V ac = select(c < zero, -c, c);
+    const V num = select(ac < s, ac, s), den = select(s < ac, ac, s);
+    const Mask mid = num > 0.66 * den;
+    const Mask some = den > zero;
+    V top = select(mid, num - den, num), bottom = select(mid, num + den, den);
+    top = select(some, top, zero);
+    bottom = select(some, bottom, splat(1.0));
+    const V t = top / bottom;
+    const V z = t * t;
+    const V p = (((-8.750608600031904122785e-1 * z - 1.615753718733365076637e1) * z - 7.500855792314704667340e1) * z -
+                 1.228866684490136173410e2) * z - 6.485021904942025371773e1;
+    const V q = ((((z + 2.485846490142306297962e1) * z + 1.650270098316988542046e2) * z + 4.328810604912902668951e2) * z +
+                 4.853903996359136964868e2) * z + 1.945506571482613964425e2;
+    const V base = select(mid, splat(std::numbers::pi / 4), zero);
+    V a = base + t + t * z * p / q;
+    a = select(s > ac, std::numbers::pi / 2 - a, a);
+    return select(c < zero, std::numbers::pi - a, a);
+  }
+};
+
+constexpr std::size_t kMaxLanes = 8;
+
+struct StressBlock {
+  std::size_t len = 0;  // points; the lanes up to a multiple of kMaxLanes are padding with allow = 0
+  // The block's points, their tangent bases, and 1 / 0 masks: free, and (all ones) any point.
+  alignas(64) double px[kBlock], py[kBlock], pz[kBlock];
+  alignas(64) double e1x[kBlock], e1y[kBlock], e1z[kBlock], e2x[kBlock], e2y[kBlock], e2z[kBlock];
+  alignas(64) double is_free[kBlock], ones[kBlock];
+  // Per point: gradient (g0, g1) and Gauss–Newton block (h0, h1, h2) in its tangent basis.
+  alignas(64) double g0[kBlock], g1[kBlock], h0[kBlock], h1[kBlock], h2[kBlock];
+  // Per pair of the current reference: the energy term, and the reference's gradient and
+  // Hessian terms, summed afterwards in point order.
+  alignas(64) double term[kBlock], rg[3][kBlock], rh[6][kBlock];
+  // The reference row and the pair weights, gathered when the block's points are not
+  // consecutive (or when the padding lanes would read past the end of a row).
+  alignas(64) float delta[kBlock], weight[kBlock];
+  std::vector<int32_t> ref_slot;  // reference → its position in the block, or −1
+};
+static_assert(kBlock % kMaxLanes == 0);
+
+// The pairs of one reference r at xr with the block's points (allow = 0: pair skipped). Adds the
+// energy terms to e in point order; with kGradient the points' tangent sums too, and with
+// kReferenceFree the reference's gradient and Hessian sums (ref[0..2], ref[3..8]).
+template <std::size_t L, bool kGradient, bool kReferenceFree>
+SW_INLINE void stressPairsIn(StressBlock& s, const Vec3& xr, const float* delta_row, const float* weight_row,
+                             double inv_scale, const double* allow, double& e, double* ref) {
+  using W = Lanes<L>;
+  using V = typename W::V;
+  using Mask = typename W::Mask;
+  const double rx = xr.x(), ry = xr.y(), rz = xr.z();
+  const V zero{};
+  const std::size_t end = (s.len + kMaxLanes - 1) / kMaxLanes * kMaxLanes;
+  for (std::size_t k = 0; k < end; k += L) {
+    const V jx = W::load(s.px + k), jy = W::load(s.py + k), jz = W::load(s.pz + k);
+    // The operation order of Eigen's dot, cross and norm, which the scalar loop used.
+    const V c = rx * jx + ry * jy + rz * jz;
+    const V cx = ry * jz - rz * jy, cy = rz * jx - rx * jz, cz = rx * jy - ry * jx;
+    const V sn = W::sqrt(cx * cx + cy * cy + cz * cz);
+    const V delta = W::loadFloats(delta_row + k) * inv_scale;
+    const V w = W::loadFloats(weight_row + k);
+    const Mask pair = (W::load(allow + k) != zero) & (delta > zero);
+    const V res = W::select(pair, W::arc(sn, c) - delta, zero);  // finite
+    W::store(s.term + k, W::select(pair, w * res * res, zero));
+    if constexpr (kGradient) {
+      const Mask grad = pair & (sn >= 1e-14);
+      const V inv_s = 1.0 / W::select(grad, sn, W::splat(1.0));
+      const V w2 = 2.0 * w;
+      const Mask grad_j = grad & (W::load(s.is_free + k) != zero);
+      const V a = (rx * W::load(s.e1x + k) + ry * W::load(s.e1y + k) + rz * W::load(s.e1z + k)) * inv_s;
+      const V b = (rx * W::load(s.e2x + k) + ry * W::load(s.e2y + k) + rz * W::load(s.e2z + k)) * inv_s;
+      const V g0 = W::load(s.g0 + k), g1 = W::load(s.g1 + k);
+      const V h0 = W::load(s.h0 + k), h1 = W::load(s.h1 + k), h2 = W::load(s.h2 + k);
+      W::store(s.g0 + k, W::select(grad_j, g0 - w2 * res * a, g0));
+      W::store(s.g1 + k, W::select(grad_j, g1 - w2 * res * b, g1));
+      W::store(s.h0 + k, W::select(grad_j, h0 + w2 * a * a, h0));
+      W::store(s.h1 + k, W::select(grad_j, h1 + w2 * a * b, h1));
+      W::store(s.h2 + k, W::select(grad_j, h2 + w2 * b * b, h2));
+      if constexpr (kReferenceFree) {
+        // ∂d/∂x_r = −(x_j − c x_r) / s.
+        const V tx = (jx - c * rx) * inv_s, ty = (jy - c * ry) * inv_s, tz = (jz - c * rz) * inv_s;
+        const V wr = w2 * res;
+        W::store(s.rg[0] + k, W::select(grad, wr * tx, zero));
+        W::store(s.rg[1] + k, W::select(grad, wr * ty, zero));
+        W::store(s.rg[2] + k, W::select(grad, wr * tz, zero));
+        W::store(s.rh[0] + k, W::select(grad, w2 * tx * tx, zero));
+        W::store(s.rh[1] + k, W::select(grad, w2 * tx * ty, zero));
+        W::store(s.rh[2] + k, W::select(grad, w2 * tx * tz, zero));
+        W::store(s.rh[3] + k, W::select(grad, w2 * ty * ty, zero));
+        W::store(s.rh[4] + k, W::select(grad, w2 * ty * tz, zero));
+        W::store(s.rh[5] + k, W::select(grad, w2 * tz * tz, zero));
+      }
+    }
+  }
+  for (std::size_t k = 0; k < end; ++k) e += s.term[k];
+  if constexpr (kGradient && kReferenceFree) {
+    double g[3] = {ref[0], ref[1], ref[2]}, h[6] = {ref[3], ref[4], ref[5], ref[6], ref[7], ref[8]};
+    for (std::size_t k = 0; k < end; ++k) {
+      for (int m = 0; m < 3; ++m) g[m] -= s.rg[m][k];
+      for (int m = 0; m < 6; ++m) h[m] += s.rh[m][k];
+    }
+    for (int m = 0; m < 3; ++m) ref[m] = g[m];
+    for (int m = 0; m < 6; ++m) ref[3 + m] = h[m];
+  }
+}
+
+// One instance per instruction set, each compiled for it; the widest the CPU runs is taken.
+template <bool kGradient, bool kReferenceFree>
+void stressPairsSse2(StressBlock& s, const Vec3& xr, const float* delta_row, const float* weight_row, double inv_scale,
+                     const double* allow, double& e, double* ref) {
+  stressPairsIn<2, kGradient, kReferenceFree>(s, xr, delta_row, weight_row, inv_scale, allow, e, ref);
+}
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+#define SW_STRESS_WIDE 1
+template <bool kGradient, bool kReferenceFree>
+[[gnu::target("avx2")]] void stressPairsAvx2(StressBlock& s, const Vec3& xr, const float* delta_row,
+                                             const float* weight_row, double inv_scale, const double* allow, double& e,
+                                             double* ref) {
+  stressPairsIn<4, kGradient, kReferenceFree>(s, xr, delta_row, weight_row, inv_scale, allow, e, ref);
+}
+template <bool kGradient, bool kReferenceFree>
+[[gnu::target("avx512f,avx512dq")]] void stressPairsAvx512(StressBlock& s, const Vec3& xr, const float* delta_row,
+                                                  const float* weight_row, double inv_scale, const double* allow,
+                                                  double& e, double* ref) {
+  stressPairsIn<8, kGradient, kReferenceFree>(s, xr, delta_row, weight_row, inv_scale, allow, e, ref);
+}
+#endif
+
+// The widest instance the CPU runs, or a narrower one that SURFELWAVE_SIMD names (sse2, avx2,
+// avx512: to compare them, as a test does), chosen once.
+[[maybe_unused]] int stressVectorWidth() {
+  static const int width = [] {
+    int widest = 2;
+#ifdef SW_STRESS_WIDE
+    if (__builtin_cpu_supports("avx2")) widest = 4;
+    if (__builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512dq")) widest = 8;
+#endif
+    const char* name = std::getenv("SURFELWAVE_SIMD");
+    const std::string asked = name ? name : "";
+    const int width = asked == "sse2" ? 2 : asked == "avx2" ? 4 : widest;
+    return std::min(width, widest);
+  }();
+  return width;
+}
+
+template <bool kGradient, bool kReferenceFree>
+void stressPairs(StressBlock& s, const Vec3& xr, const float* delta_row, const float* weight_row, double inv_scale,
+                 const double* allow, double& e, double* ref) {
+#ifdef SW_STRESS_WIDE
+  const int width = stressVectorWidth();
+  if (width == 8) return stressPairsAvx512<kGradient, kReferenceFree>(s, xr, delta_row, weight_row, inv_scale, allow, e, ref);
+  if (width == 4) return stressPairsAvx2<kGradient, kReferenceFree>(s, xr, delta_row, weight_row, inv_scale, allow, e, ref);
+#endif
+  stressPairsSse2<kGradient, kReferenceFree>(s, xr, delta_row, weight_row, inv_scale, allow, e, ref);
+}
+
 // ---- The objective of step 2 (and of the repair) over a set of free points ----
 
 enum class Penalty { kBarrier, kUntangle };
@@ -422,67 +635,93 @@ class Objective {
     const double w_norm = stress_norm_;
     const bool stress = use_stress_ && refs_count_ > 0 && w_norm > 0.0;
     if (stress) {
-#pragma omp parallel for schedule(dynamic, 1) if (pair_points_.size() * refs_count_ >= kParallelMin * 16)
+      const bool parallel = pair_points_.size() * refs_count_ >= kParallelMin * 16;
+      const std::size_t threads = parallel ? static_cast<std::size_t>(omp_get_max_threads()) : 1;
+      while (stress_blocks_.size() < threads) {
+        stress_blocks_.push_back(std::make_unique<StressBlock>());
+        stress_blocks_.back()->ref_slot.assign(refs_count_, -1);
+      }
+#pragma omp parallel for schedule(dynamic, 1) if (parallel)
       for (std::size_t b = 0; b < blocks; ++b) {
         Vec3* ref_grad = block_ref_grad_.data() + b * refs_count_;
         Eigen::Matrix3d* ref_hess = block_ref_hess_.data() + b * refs_count_;
         const std::size_t begin = b * kBlock, end = std::min(pair_points_.size(), (b + 1) * kBlock);
-        // Per point: gradient and Gauss–Newton block in the tangent basis (e1, e2) of x_j, where
-        // the unit tangent towards x_r has the coordinates (x_r·e1, x_r·e2) / s.
-        if (want)
-          for (std::size_t k = begin; k < end; ++k) {
-            const uint32_t j = pair_points_[k];
-            tangentBasis(x[j], basis1_[j], basis2_[j]);
-            g2_[j].setZero();
-            h2_[j].setZero();
+        StressBlock& s = *stress_blocks_[omp_get_thread_num()];
+        const std::size_t len = end - begin;
+        const uint32_t* points = pair_points_.data() + begin;
+        s.len = len;
+        bool consecutive = true;
+        const std::size_t padded = (len + kMaxLanes - 1) / kMaxLanes * kMaxLanes;
+        for (std::size_t k = 0; k < padded; ++k) {
+          const bool real = k < len;
+          const uint32_t j = real ? points[k] : points[0];
+          consecutive = consecutive && (!real || j == points[0] + k);
+          s.px[k] = x[j].x();
+          s.py[k] = x[j].y();
+          s.pz[k] = x[j].z();
+          s.is_free[k] = real && is_free_[j] ? 1.0 : 0.0;
+          s.ones[k] = real ? 1.0 : 0.0;
+          if (real && ref_of_[j] >= 0) s.ref_slot[ref_of_[j]] = static_cast<int32_t>(k);
+          if (!want) continue;
+          // The gradient and Gauss–Newton block in the tangent basis (e1, e2) of x_j, where the
+          // unit tangent towards x_r has the coordinates (x_r·e1, x_r·e2) / s.
+          Vec3 e1, e2;
+          tangentBasis(x[j], e1, e2);
+          if (real) {
+            basis1_[j] = e1;
+            basis2_[j] = e2;
           }
+          s.e1x[k] = e1.x();
+          s.e1y[k] = e1.y();
+          s.e1z[k] = e1.z();
+          s.e2x[k] = e2.x();
+          s.e2y[k] = e2.y();
+          s.e2z[k] = e2.z();
+          s.g0[k] = s.g1[k] = s.h0[k] = s.h1[k] = s.h2[k] = 0.0;
+        }
+        // The padding lanes read past the block's last point: past the row's end, gather instead.
+        if (consecutive && len < padded && points[0] + padded > n_) consecutive = false;
         double e = 0.0;
         // Reference-major, so that the inner loop runs over consecutive surfels of one row.
         for (std::size_t t = 0; t < refs_count_; ++t) {
           const uint32_t r = refs_.indices[t];
           const bool r_free = is_free_[r] != 0;
-          const Vec3 xr = x[r];
           const float* row = refs_.row(t);
           const float* weights = weight_.data() + t * n_;
-          Vec3 gr = Vec3::Zero();
-          double h00 = 0, h01 = 0, h02 = 0, h11 = 0, h12 = 0, h22 = 0;
-          for (std::size_t k = begin; k < end; ++k) {
-            const uint32_t j = pair_points_[k];
-            const bool j_free = is_free_[j] != 0;
-            if ((!j_free && !r_free) || r == j) continue;
-            const double delta = row[j] * inv_scale_;
-            if (!(delta > 0.0)) continue;
-            const Vec3& xj = x[j];
-            const double c = xr.dot(xj);
-            const double s = xr.cross(xj).norm();
-            const double w = weights[j];
-            const double res = arcFromSinCos(s, c) - delta;
-            e += w * res * res;
-            if (!want || s < 1e-14) continue;
-            const double inv_s = 1.0 / s;
-            // ∂d/∂x_j (tangent) = −(x_r − c x_j)/s; ∂d/∂x_r = −(x_j − c x_r)/s.
-            if (j_free) {
-              const double a = xr.dot(basis1_[j]) * inv_s, bb = xr.dot(basis2_[j]) * inv_s;
-              const double w2 = 2.0 * w;
-              g2_[j] -= Vec2(w2 * res * a, w2 * res * bb);
-              h2_[j] += Eigen::Vector3d(w2 * a * a, w2 * a * bb, w2 * bb * bb);
+          const float *delta_row = row + points[0], *weight_row = weights + points[0];
+          if (!consecutive) {
+            for (std::size_t k = 0; k < padded; ++k) {
+              const uint32_t j = k < len ? points[k] : points[0];
+              s.delta[k] = row[j];
+              s.weight[k] = weights[j];
             }
-            if (r_free) {
-              const Vec3 tr = (xj - c * xr) * inv_s;
-              const double w2 = 2.0 * w;
-              gr -= (w2 * res) * tr;
-              h00 += w2 * tr.x() * tr.x();
-              h01 += w2 * tr.x() * tr.y();
-              h02 += w2 * tr.x() * tr.z();
-              h11 += w2 * tr.y() * tr.y();
-              h12 += w2 * tr.y() * tr.z();
-              h22 += w2 * tr.z() * tr.z();
-            }
+            delta_row = s.delta;
+            weight_row = s.weight;
           }
+          // Pairs with a free end, other than the reference with itself.
+          double* allow = r_free ? s.ones : s.is_free;
+          const int32_t self = s.ref_slot[t];
+          const double kept = self >= 0 ? allow[self] : 0.0;
+          if (self >= 0) allow[self] = 0.0;
+          double sums[9] = {0, 0, 0, 0, 0, 0, 0, 0, 0};
+          if (!want)
+            stressPairs<false, false>(s, x[r], delta_row, weight_row, inv_scale_, allow, e, sums);
+          else if (!r_free)
+            stressPairs<true, false>(s, x[r], delta_row, weight_row, inv_scale_, allow, e, sums);
+          else
+            stressPairs<true, true>(s, x[r], delta_row, weight_row, inv_scale_, allow, e, sums);
+          if (self >= 0) allow[self] = kept;
           if (want && r_free) {
-            ref_grad[t] = gr;
-            ref_hess[t] << h00, h01, h02, h01, h11, h12, h02, h12, h22;
+            ref_grad[t] = Vec3(sums[0], sums[1], sums[2]);
+            ref_hess[t] << sums[3], sums[4], sums[5], sums[4], sums[6], sums[7], sums[5], sums[7], sums[8];
           }
+        }
+        for (std::size_t k = 0; k < len; ++k) {
+          const uint32_t j = points[k];
+          if (ref_of_[j] >= 0) s.ref_slot[ref_of_[j]] = -1;
+          if (!want) continue;
+          g2_[j] = Vec2(s.g0[k], s.g1[k]);
+          h2_[j] = Vec3(s.h0[k], s.h1[k], s.h2[k]);
         }
         block_energy_[b] = e;
       }
@@ -562,6 +801,7 @@ class Objective {
   std::vector<Vec3> dq1_, dq2_, dqx_, basis1_, basis2_, h2_, block_ref_grad_;
   std::vector<Vec2> g2_;
   std::vector<Eigen::Matrix3d> block_ref_hess_, stress_block_;
+  std::vector<std::unique_ptr<StressBlock>> stress_blocks_;  // one per thread
   std::vector<int32_t> slot_;
   std::vector<double> sdot_;
   const SpherePoints* last_x_ = nullptr;

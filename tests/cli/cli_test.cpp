@@ -6,10 +6,12 @@
 #include <array>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <vector>
 #include <sys/wait.h>
 
 #include "surfelwave/generate.h"
@@ -180,6 +182,25 @@ TEST(Cli, MapWritesUnitVectorsAndErrorsAndRefusesTwoPieces) {
   EXPECT_NE(refused.err.find("fall apart into 2 pieces"), std::string::npos) << refused.err;
   EXPECT_NE(refused.err.find("genus-0"), std::string::npos) << refused.err;
   EXPECT_FALSE(fs::exists(scratch() / "never-map.ply"));
+}
+
+TEST(Cli, MapIsBitIdenticalWhicheverVectorInstructionsTheStressLoopUses) {
+  // The fold-free map's stress loop runs 2, 4 or 8 lanes wide (SSE2, AVX2, AVX-512, as the CPU
+  // has them); each lane repeats the scalar operations, so the map must not change by one bit.
+  const fs::path in = scratch() / "simd-ellipsoid.ply";
+  ASSERT_EQ(run("generate ellipsoid " + in.string() + " --count 2500 --seed 9").exit_code, 0);
+  std::vector<std::string> maps;
+  for (const char* simd : {"sse2", "avx2", "avx512"}) {
+    const fs::path out = scratch() / ("simd-map-" + std::string(simd) + ".ply");
+    setenv("SURFELWAVE_SIMD", simd, 1);
+    CliRun r = run("map " + in.string() + " --refs 20 --out " + out.string());
+    unsetenv("SURFELWAVE_SIMD");
+    ASSERT_EQ(r.exit_code, 0) << simd << ": " << r.err;
+    maps.push_back(slurp(out));
+    ASSERT_FALSE(maps.back().empty());
+  }
+  EXPECT_TRUE(maps[0] == maps[1]) << "SSE2 and AVX2 maps differ";
+  EXPECT_TRUE(maps[0] == maps[2]) << "SSE2 and AVX-512 maps differ";
 }
 
 TEST(Cli, CompressExplainsASurfaceThatIsNotGenusZero) {
