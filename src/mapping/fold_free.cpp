@@ -80,7 +80,7 @@ using Vec3 = Eigen::Vector3d;
 constexpr std::size_t kBlock = 512;
 // Loops over fewer items run on one thread: on a shared machine a thread that waits for a
 // descheduled sibling at every barrier costs more than the work.
-constexpr std::size_t kParallelMin = 16384;
+constexpr std::size_t kParallelMin = 2048;
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
 // Tuning (chosen on the shared models; see the opening comment).
@@ -364,14 +364,17 @@ SW_INLINE void stressPairsIn(StressBlock& s, const Vec3& xr, const float* delta_
     const V sn = W::sqrt(cx * cx + cy * cy + cz * cz);
     const V delta = W::loadFloats(delta_row + k) * inv_scale;
     const V w = W::loadFloats(weight_row + k);
-    const Mask pair = (W::load(allow + k) != zero) & (delta > zero);
+    // Every mask straight from one comparison (of values selected by the previous mask): GCC
+    // lowers a & of masks, and a comparison by !=, lane by lane.
+    const Mask pair = W::select(W::load(allow + k) > zero, delta, zero) > zero;  // allow is 0 or 1
     const V res = W::select(pair, W::arc(sn, c) - delta, zero);  // finite
     W::store(s.term + k, W::select(pair, w * res * res, zero));
     if constexpr (kGradient) {
-      const Mask grad = pair & (sn >= 1e-14);
+      const V sn_pair = W::select(pair, sn, zero);
+      const Mask grad = sn_pair >= 1e-14;
       const V inv_s = 1.0 / W::select(grad, sn, W::splat(1.0));
       const V w2 = 2.0 * w;
-      const Mask grad_j = grad & (W::load(s.is_free + k) != zero);
+      const Mask grad_j = W::select(W::load(s.is_free + k) > zero, sn_pair, zero) >= 1e-14;
       const V a = (rx * W::load(s.e1x + k) + ry * W::load(s.e1y + k) + rz * W::load(s.e1z + k)) * inv_s;
       const V b = (rx * W::load(s.e2x + k) + ry * W::load(s.e2y + k) + rz * W::load(s.e2z + k)) * inv_s;
       const V g0 = W::load(s.g0 + k), g1 = W::load(s.g1 + k);
@@ -492,6 +495,8 @@ class Objective {
     dq1_.assign(n_, Vec3::Zero());
     dq2_.assign(n_, Vec3::Zero());
     dqx_.assign(n_, Vec3::Zero());
+    self_dq_.assign(n_, Vec3::Zero());
+    edge_dq_.assign(maps.graph->targets.size(), Vec3::Zero());
     basis1_.assign(n_, Vec3::Zero());
     basis2_.assign(n_, Vec3::Zero());
     g2_.assign(n_, Vec2::Zero());
@@ -609,7 +614,8 @@ class Objective {
       if (!want) continue;
       if (frob <= 0.0 || (penalty_ == Penalty::kBarrier && q <= 0.0)) {
         slope_[i] = curv_[i] = 0.0;
-        dq1_[i] = dq2_[i] = dqx_[i] = Vec3::Zero();
+        dq1_[i] = dq2_[i] = dqx_[i] = self_dq_[i] = Vec3::Zero();
+        for (uint32_t e = g.offsets[i]; e < g.offsets[i + 1]; ++e) edge_dq_[e] = Vec3::Zero();
         continue;
       }
       double slope, curv;
@@ -621,6 +627,10 @@ class Objective {
       dq1_[i] = c * (m2.cross(xi) - q * p1);
       dq2_[i] = c * (xi.cross(m1) - q * p2);
       dqx_[i] = c * (m1.cross(m2) + q * (m1.dot(xi) * m1 + m2.dot(xi) * m2));
+      // ∂q_i / ∂x_i and ∂q_i / ∂x_j per stencil edge i → j, once for the gradient and every product.
+      self_dq_[i] = dqx_[i] + maps_.self[i].x() * dq1_[i] + maps_.self[i].y() * dq2_[i];
+      for (uint32_t e = g.offsets[i]; e < g.offsets[i + 1]; ++e)
+        edge_dq_[e] = maps_.coef[e].x() * dq1_[i] + maps_.coef[e].y() * dq2_[i];
     }
     min_q_ = min_q;
     if (penalty_ == Penalty::kBarrier && !(min_q > 0.0)) return kInf;
@@ -740,15 +750,14 @@ class Objective {
       Vec3 gj = Vec3::Zero();
       Eigen::Matrix3d hj = Eigen::Matrix3d::Zero();
       if (maps_.active[j]) {
-        const Vec3 dq = dqx_[j] + maps_.self[j].x() * dq1_[j] + maps_.self[j].y() * dq2_[j];
+        const Vec3& dq = self_dq_[j];
         gj += slope_[j] * dq;
         hj += curv_[j] * dq * dq.transpose();
       }
       for (uint32_t e = g.offsets[j]; e < g.offsets[j + 1]; ++e) {
         const uint32_t i = g.targets[e];
         if (!maps_.active[i]) continue;
-        const Vec2& a = maps_.coef[maps_.rev[e]];
-        const Vec3 dq = a.x() * dq1_[i] + a.y() * dq2_[i];
+        const Vec3& dq = edge_dq_[maps_.rev[e]];
         gj += slope_[i] * dq;
         hj += curv_[i] * dq * dq.transpose();
       }
@@ -799,6 +808,7 @@ class Objective {
   std::vector<double> q_, slope_, curv_, block_energy_;
   std::vector<float> weight_;  // refs × N, row-major like the reference rows
   std::vector<Vec3> dq1_, dq2_, dqx_, basis1_, basis2_, h2_, block_ref_grad_;
+  std::vector<Vec3> self_dq_, edge_dq_;  // ∇q_i of x_i (per surfel) and of x_j (per stencil edge i → j)
   std::vector<Vec2> g2_;
   std::vector<Eigen::Matrix3d> block_ref_hess_, stress_block_;
   std::vector<std::unique_ptr<StressBlock>> stress_blocks_;  // one per thread
@@ -821,10 +831,10 @@ class Objective {
         continue;
       }
       double s = 0.0;
-      if (slot_[i] >= 0) s += (dqx_[i] + maps_.self[i].x() * dq1_[i] + maps_.self[i].y() * dq2_[i]).dot(v[slot_[i]]);
+      if (slot_[i] >= 0) s += self_dq_[i].dot(v[slot_[i]]);
       for (uint32_t e = g.offsets[i]; e < g.offsets[i + 1]; ++e) {
         const int32_t f = slot_[g.targets[e]];
-        if (f >= 0) s += (maps_.coef[e].x() * dq1_[i] + maps_.coef[e].y() * dq2_[i]).dot(v[f]);
+        if (f >= 0) s += edge_dq_[e].dot(v[f]);
       }
       sdot_[i] = curv_[i] * s;
     }
@@ -833,13 +843,11 @@ class Objective {
     for (std::size_t k = 0; k < free_.size(); ++k) {
       const uint32_t j = free_[k];
       Vec3 r = stress_block_[k] * v[k];
-      if (maps_.active[j] && sdot_[j] != 0.0)
-        r += sdot_[j] * (dqx_[j] + maps_.self[j].x() * dq1_[j] + maps_.self[j].y() * dq2_[j]);
+      if (maps_.active[j] && sdot_[j] != 0.0) r += sdot_[j] * self_dq_[j];
       for (uint32_t e = g.offsets[j]; e < g.offsets[j + 1]; ++e) {
         const uint32_t i = g.targets[e];
         if (!maps_.active[i] || sdot_[i] == 0.0) continue;
-        const Vec2& a = maps_.coef[maps_.rev[e]];
-        r += sdot_[i] * (a.x() * dq1_[i] + a.y() * dq2_[i]);
+        r += sdot_[i] * edge_dq_[maps_.rev[e]];
       }
       out[k] = tangentPart(r, x[j]);
     }
