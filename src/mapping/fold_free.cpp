@@ -496,7 +496,7 @@ class Objective {
     dq2_.assign(n_, Vec3::Zero());
     dqx_.assign(n_, Vec3::Zero());
     self_dq_.assign(n_, Vec3::Zero());
-    edge_dq_.assign(maps.graph->targets.size(), Vec3::Zero());
+    dq_of_neighbour_.assign(maps.graph->targets.size(), Vec3::Zero());
     basis1_.assign(n_, Vec3::Zero());
     basis2_.assign(n_, Vec3::Zero());
     g2_.assign(n_, Vec2::Zero());
@@ -615,7 +615,7 @@ class Objective {
       if (frob <= 0.0 || (penalty_ == Penalty::kBarrier && q <= 0.0)) {
         slope_[i] = curv_[i] = 0.0;
         dq1_[i] = dq2_[i] = dqx_[i] = self_dq_[i] = Vec3::Zero();
-        for (uint32_t e = g.offsets[i]; e < g.offsets[i + 1]; ++e) edge_dq_[e] = Vec3::Zero();
+        for (uint32_t e = g.offsets[i]; e < g.offsets[i + 1]; ++e) dq_of_neighbour_[maps_.rev[e]] = Vec3::Zero();
         continue;
       }
       double slope, curv;
@@ -627,10 +627,11 @@ class Objective {
       dq1_[i] = c * (m2.cross(xi) - q * p1);
       dq2_[i] = c * (xi.cross(m1) - q * p2);
       dqx_[i] = c * (m1.cross(m2) + q * (m1.dot(xi) * m1 + m2.dot(xi) * m2));
-      // ∂q_i / ∂x_i and ∂q_i / ∂x_j per stencil edge i → j, once for the gradient and every product.
+      // ∂q_i / ∂x_i, and ∂q_i / ∂x_j stored at the edge j → i, so that the loops over the free
+      // points j (the gradient's, and the CG products') read their neighbours' terms in order.
       self_dq_[i] = dqx_[i] + maps_.self[i].x() * dq1_[i] + maps_.self[i].y() * dq2_[i];
       for (uint32_t e = g.offsets[i]; e < g.offsets[i + 1]; ++e)
-        edge_dq_[e] = maps_.coef[e].x() * dq1_[i] + maps_.coef[e].y() * dq2_[i];
+        dq_of_neighbour_[maps_.rev[e]] = maps_.coef[e].x() * dq1_[i] + maps_.coef[e].y() * dq2_[i];
     }
     min_q_ = min_q;
     if (penalty_ == Penalty::kBarrier && !(min_q > 0.0)) return kInf;
@@ -757,7 +758,7 @@ class Objective {
       for (uint32_t e = g.offsets[j]; e < g.offsets[j + 1]; ++e) {
         const uint32_t i = g.targets[e];
         if (!maps_.active[i]) continue;
-        const Vec3& dq = edge_dq_[maps_.rev[e]];
+        const Vec3& dq = dq_of_neighbour_[e];
         gj += slope_[i] * dq;
         hj += curv_[i] * dq * dq.transpose();
       }
@@ -808,7 +809,7 @@ class Objective {
   std::vector<double> q_, slope_, curv_, block_energy_;
   std::vector<float> weight_;  // refs × N, row-major like the reference rows
   std::vector<Vec3> dq1_, dq2_, dqx_, basis1_, basis2_, h2_, block_ref_grad_;
-  std::vector<Vec3> self_dq_, edge_dq_;  // ∇q_i of x_i (per surfel) and of x_j (per stencil edge i → j)
+  std::vector<Vec3> self_dq_, dq_of_neighbour_;  // ∂q_i/∂x_i per surfel i; ∂q_i/∂x_j at the edge j → i
   std::vector<Vec2> g2_;
   std::vector<Eigen::Matrix3d> block_ref_hess_, stress_block_;
   std::vector<std::unique_ptr<StressBlock>> stress_blocks_;  // one per thread
@@ -834,7 +835,7 @@ class Objective {
       if (slot_[i] >= 0) s += self_dq_[i].dot(v[slot_[i]]);
       for (uint32_t e = g.offsets[i]; e < g.offsets[i + 1]; ++e) {
         const int32_t f = slot_[g.targets[e]];
-        if (f >= 0) s += edge_dq_[e].dot(v[f]);
+        if (f >= 0) s += (maps_.coef[e].x() * dq1_[i] + maps_.coef[e].y() * dq2_[i]).dot(v[f]);
       }
       sdot_[i] = curv_[i] * s;
     }
@@ -847,7 +848,7 @@ class Objective {
       for (uint32_t e = g.offsets[j]; e < g.offsets[j + 1]; ++e) {
         const uint32_t i = g.targets[e];
         if (!maps_.active[i] || sdot_[i] == 0.0) continue;
-        r += sdot_[i] * edge_dq_[maps_.rev[e]];
+        r += sdot_[i] * dq_of_neighbour_[e];
       }
       out[k] = tangentPart(r, x[j]);
     }
