@@ -33,8 +33,7 @@ MappingError mappingError(const SurfelGraph& graph, const SpherePoints& sphere, 
   }
   const std::vector<float> rows = distanceRows(graph, chosen);
   error.per_surfel.assign(n, 0.0);
-  double total = 0.0;
-#pragma omp parallel for schedule(static) reduction(+ : total)
+#pragma omp parallel for schedule(static)
   for (std::size_t i = 0; i < n; ++i) {
     double sum = 0.0;
     std::size_t terms = 0;
@@ -46,8 +45,10 @@ MappingError mappingError(const SurfelGraph& graph, const SpherePoints& sphere, 
       ++terms;
     }
     error.per_surfel[i] = terms ? std::sqrt(sum / static_cast<double>(terms)) : 0.0;
-    total += error.per_surfel[i] * error.per_surfel[i];
   }
+  // Summed in order, not by an OpenMP reduction, so that the figure does not depend on the thread count.
+  double total = 0.0;
+  for (double e : error.per_surfel) total += e * e;
   error.rms = std::sqrt(total / static_cast<double>(n));
   return error;
 }

@@ -1,5 +1,7 @@
 #include <gtest/gtest.h>
 
+#include <omp.h>
+
 #include <cmath>
 
 #include "prep/analytic_samples.h"
@@ -51,6 +53,23 @@ TEST(MappingError, IdentityMapOfTheSphereShowsOnlyTheGraphError) {
   EXPECT_NEAR(stretched.rms, 1.0, 0.05);
   // Same samples, same answer.
   EXPECT_EQ(mappingError(*g, s.position, 1.0).per_surfel, exact.per_surfel);
+}
+
+TEST(MappingError, TheRmsIsBitIdenticalOnOneAndTwoThreads) {
+  const SurfelSet s = analyticSurfels(AnalyticShape::kSphere, Sampling::kRegular);
+  Result<SurfelGraph> g = buildSurfelGraph(s);
+  ASSERT_TRUE(g.ok());
+  SpherePoints squashed = s.position;  // a map with some error, so that the sum has many terms
+  for (Eigen::Vector3d& p : squashed) p = Eigen::Vector3d(p.x(), p.y(), 0.5 * p.z()).normalized();
+  const int threads = omp_get_max_threads();
+  omp_set_num_threads(1);
+  const MappingError one = mappingError(*g, squashed, 1.0);
+  omp_set_num_threads(2);
+  const MappingError two = mappingError(*g, squashed, 1.0);
+  omp_set_num_threads(threads);
+  EXPECT_GT(one.rms, 0.01);
+  EXPECT_EQ(one.rms, two.rms);
+  EXPECT_EQ(one.per_surfel, two.per_surfel);
 }
 
 TEST(FoldedFraction, ZeroForTheIdentityAndAGlobalMirrorTheCapForAFoldedCap) {
