@@ -1319,28 +1319,9 @@ RepairOutcome repairFolds(const LocalMaps& maps, Objective& objective, Minimizer
   return outcome;
 }
 
-// S_D of eq. 2 (deterministic blocks).
+// S_D of eq. 2, for the report (the MDS stage's vectorised evaluation).
 double referenceStress(const ReferenceSet& refs, const SpherePoints& x, double scale) {
-  if (refs.indices.empty()) return 0.0;
-  BlockSum sum;
-  const std::size_t n = x.size();
-  double den = 0.0;
-  const double num = sum(n, [&](std::size_t j) {
-    double s = 0.0;
-    for (std::size_t t = 0; t < refs.indices.size(); ++t) {
-      const double delta = refs.row(t)[j] / scale;
-      const Vec3& xr = x[refs.indices[t]];
-      const double d = std::atan2(xr.cross(x[j]).norm(), xr.dot(x[j]));
-      s += (d - delta) * (d - delta);
-    }
-    return s;
-  });
-  den = sum(n, [&](std::size_t j) {
-    double s = 0.0;
-    for (std::size_t t = 0; t < refs.indices.size(); ++t) s += std::pow(refs.row(t)[j] / scale, 2);
-    return s;
-  });
-  return den > 0.0 ? num / den : 0.0;
+  return refs.indices.empty() ? 0.0 : sphericalStress(refs, x, scale);
 }
 
 // ---- Large sets: solve on a Poisson-disk subset first ----
