@@ -634,6 +634,15 @@ class Objective {
         dq_of_neighbour_[maps_.rev[e]] = maps_.coef[e].x() * dq1_[i] + maps_.coef[e].y() * dq2_[i];
     }
     min_q_ = min_q;
+    if (want) {
+      // The surfels whose penalty has curvature: the only ones the CG products touch (the
+      // untangling penalty is flat above q0, so after a prolongation most are not).
+      curved_.clear();
+      for (uint32_t i : touched_) {
+        if (curv_[i] != 0.0) curved_.push_back(i);
+        sdot_[i] = 0.0;
+      }
+    }
     if (penalty_ == Penalty::kBarrier && !(min_q > 0.0)) return kInf;
     double energy = sum_(touched_.size(), [&](std::size_t k) {
       const uint32_t i = touched_[k];
@@ -744,24 +753,30 @@ class Objective {
 
     grad->resize(free_.size());
     precond->resize(free_.size());
+    coupled_.resize(free_.size());
     stress_block_.resize(free_.size());
 #pragma omp parallel for schedule(static) if (free_.size() >= kParallelMin)
     for (std::size_t k = 0; k < free_.size(); ++k) {
       const uint32_t j = free_[k];
       Vec3 gj = Vec3::Zero();
       Eigen::Matrix3d hj = Eigen::Matrix3d::Zero();
+      bool coupled = false;
       if (maps_.active[j]) {
         const Vec3& dq = self_dq_[j];
         gj += slope_[j] * dq;
         hj += curv_[j] * dq * dq.transpose();
+        coupled = curv_[j] != 0.0;
       }
       for (uint32_t e = g.offsets[j]; e < g.offsets[j + 1]; ++e) {
         const uint32_t i = g.targets[e];
-        if (!maps_.active[i]) continue;
+        // Flat penalties add exact zeros, which leave a sum from +0 unchanged: skipped.
+        if (!maps_.active[i] || (slope_[i] == 0.0 && curv_[i] == 0.0)) continue;
         const Vec3& dq = dq_of_neighbour_[e];
         gj += slope_[i] * dq;
         hj += curv_[i] * dq * dq.transpose();
+        coupled = coupled || curv_[i] != 0.0;
       }
+      coupled_[k] = coupled;
       Eigen::Matrix3d hs = Eigen::Matrix3d::Zero();
       if (stress) {
         const Vec3& e1 = basis1_[j];
@@ -815,6 +830,8 @@ class Objective {
   std::vector<std::unique_ptr<StressBlock>> stress_blocks_;  // one per thread
   std::vector<int32_t> slot_;
   std::vector<double> sdot_;
+  std::vector<uint32_t> curved_;  // touched surfels with curv ≠ 0 at the last gradient
+  std::vector<uint8_t> coupled_;  // per free point: a curved surfel among itself and its neighbours
   const SpherePoints* last_x_ = nullptr;
   BlockSum sum_;
 
@@ -824,13 +841,9 @@ class Objective {
   void hessianTimes(const std::vector<Vec3>& v, std::vector<Vec3>& out) {
     const SurfelGraph& g = *maps_.graph;
     const SpherePoints& x = *last_x_;
-#pragma omp parallel for schedule(static) if (touched_.size() >= kParallelMin)
-    for (std::size_t k = 0; k < touched_.size(); ++k) {
-      const uint32_t i = touched_[k];
-      if (curv_[i] == 0.0) {
-        sdot_[i] = 0.0;
-        continue;
-      }
+#pragma omp parallel for schedule(static) if (curved_.size() >= kParallelMin)
+    for (std::size_t k = 0; k < curved_.size(); ++k) {
+      const uint32_t i = curved_[k];
       double s = 0.0;
       if (slot_[i] >= 0) s += self_dq_[i].dot(v[slot_[i]]);
       for (uint32_t e = g.offsets[i]; e < g.offsets[i + 1]; ++e) {
@@ -844,6 +857,10 @@ class Objective {
     for (std::size_t k = 0; k < free_.size(); ++k) {
       const uint32_t j = free_[k];
       Vec3 r = stress_block_[k] * v[k];
+      if (!coupled_[k]) {  // no curved surfel in its stencils: every term below would be skipped
+        out[k] = tangentPart(r, x[j]);
+        continue;
+      }
       if (maps_.active[j] && sdot_[j] != 0.0) r += sdot_[j] * self_dq_[j];
       for (uint32_t e = g.offsets[j]; e < g.offsets[j + 1]; ++e) {
         const uint32_t i = g.targets[e];
