@@ -93,18 +93,23 @@ constexpr std::size_t kMultilevelMin = 20000;  // from this many surfels, solve 
 constexpr std::size_t kCoarseTarget = 5000;    // its size
 constexpr int kFineIterations = 10;            // Newton steps on all surfels after the subset
 
-// atan2(s, c) for s ≥ 0, in [0, π]: Cephes' atan rational approximation (error below 1e-15),
-// about twice as fast as the library call and branch-free.
+// Cephes' atan rational approximation on [0, π/4]: atan(t) ≈ t + t z P(z) / Q(z), z = t², with
+// Q monic (its leading 1 is not stored). Both arc functions below evaluate these by Horner.
+constexpr double kAtanP[5] = {-8.750608600031904122785e-1, -1.615753718733365076637e1, -7.500855792314704667340e1,
+                              -1.228866684490136173410e2, -6.485021904942025371773e1};
+constexpr double kAtanQ[5] = {2.485846490142306297962e1, 1.650270098316988542046e2, 4.328810604912902668951e2,
+                              4.853903996359136964868e2, 1.945506571482613964425e2};
+
+// atan2(s, c) for s ≥ 0, in [0, π]: the approximation above (error below 1e-15), about twice as
+// fast as the library call and branch-free.
 inline double arcFromSinCos(double s, double c) {
   const double ac = std::abs(c);
   const double num = std::min(s, ac), den = std::max(s, ac);  // atan(num / den) ∈ [0, π/4]
   const bool mid = num > 0.66 * den;                           // then atan(t) = π/4 + atan((t − 1)/(t + 1))
   const double t = den > 0.0 ? (mid ? (num - den) / (num + den) : num / den) : 0.0;
   const double z = t * t;
-  const double p = (((-8.750608600031904122785e-1 * z - 1.615753718733365076637e1) * z - 7.500855792314704667340e1) * z -
-                    1.228866684490136173410e2) * z - 6.485021904942025371773e1;
-  const double q = ((((z + 2.485846490142306297962e1) * z + 1.650270098316988542046e2) * z + 4.328810604912902668951e2) * z +
-                    4.853903996359136964868e2) * z + 1.945506571482613964425e2;
+  const double p = (((kAtanP[0] * z + kAtanP[1]) * z + kAtanP[2]) * z + kAtanP[3]) * z + kAtanP[4];
+  const double q = ((((z + kAtanQ[0]) * z + kAtanQ[1]) * z + kAtanQ[2]) * z + kAtanQ[3]) * z + kAtanQ[4];
   double a = (mid ? std::numbers::pi / 4 : 0.0) + t + t * z * p / q;
   a = s > ac ? std::numbers::pi / 2 - a : a;
   return c < 0.0 ? std::numbers::pi - a : a;
@@ -313,10 +318,8 @@ struct Lanes {
     bottom = select(some, bottom, splat(1.0));
     const V t = top / bottom;
     const V z = t * t;
-    const V p = (((-8.750608600031904122785e-1 * z - 1.615753718733365076637e1) * z - 7.500855792314704667340e1) * z -
-                 1.228866684490136173410e2) * z - 6.485021904942025371773e1;
-    const V q = ((((z + 2.485846490142306297962e1) * z + 1.650270098316988542046e2) * z + 4.328810604912902668951e2) * z +
-                 4.853903996359136964868e2) * z + 1.945506571482613964425e2;
+    const V p = (((kAtanP[0] * z + kAtanP[1]) * z + kAtanP[2]) * z + kAtanP[3]) * z + kAtanP[4];
+    const V q = ((((z + kAtanQ[0]) * z + kAtanQ[1]) * z + kAtanQ[2]) * z + kAtanQ[3]) * z + kAtanQ[4];
     const V base = select(mid, splat(std::numbers::pi / 4), zero);
     V a = base + t + t * z * p / q;
     a = select(s > ac, std::numbers::pi / 2 - a, a);
