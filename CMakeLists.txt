@@ -72,6 +72,9 @@ target_link_libraries(surfelwave
 # The stress pair loop of the fold-free map vectorises only when sqrt need not set errno and masked
 # arithmetic may be done speculatively (no traps); both leave every value unchanged.
 set_source_files_properties(${CMAKE_SOURCE_DIR}/src/mapping/fold_free.cpp PROPERTIES COMPILE_OPTIONS "-fno-math-errno;-fno-trapping-math;-ffp-contract=off;-Wno-psabi")
+# The refined geodesic update tests whether two circles meet by the square root of their
+# discriminant: without errno a negative one gives NaN in one instruction, and NaN fails the test.
+set_source_files_properties(${CMAKE_SOURCE_DIR}/src/graph/refined_geodesic.cpp PROPERTIES COMPILE_OPTIONS "-fno-math-errno")
 
 add_executable(surfelwave-cli tools/surfelwave.cpp)
 set_target_properties(surfelwave-cli PROPERTIES OUTPUT_NAME surfelwave RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})

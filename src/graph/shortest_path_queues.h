@@ -1,5 +1,5 @@
 // Internal: monotone priority queues for Dijkstra with lazy deletion (stale entries are
-// skipped by the caller). Keys are non-negative doubles.
+// skipped by the caller), keys non-negative doubles; and a prefetch helper for the solvers.
 #pragma once
 
 #include <algorithm>
@@ -10,6 +10,13 @@
 #include <vector>
 
 namespace surfelwave {
+
+// Asks for the cache lines of [begin, end) ahead of their use.
+template <class T>
+void prefetchRange(const T* begin, const T* end) {
+  for (const char *p = reinterpret_cast<const char*>(begin), *q = reinterpret_cast<const char*>(end); p < q; p += 64)
+    __builtin_prefetch(p);
+}
 
 class BinaryHeapQueue {
  public:
@@ -77,9 +84,9 @@ class RadixHeapQueue {
 
 // Dial's buckets of width δ = the shortest edge (Dial 1969): a vertex whose key lies in the
 // lowest non-empty bucket cannot be improved by another of that bucket (every edge adds ≥ δ), so
-// a bucket is emptied in any order and no entry ever moves. Keys live within the longest edge of
-// the key being scanned, so a ring of 2^k ≥ longest/δ + 3 buckets holds them, with one bit per
-// bucket to find the next non-empty one. Suits graphs whose edge lengths span < 4096×; a
+// a bucket is taken whole and scanned in any order, and no entry ever moves. Keys live within
+// the longest edge of the key being scanned, so a ring of 2^k ≥ longest/δ + 3 buckets holds
+// them, with one bit per bucket to find the next non-empty one. Suits graphs whose edge lengths span < 4096×; a
 // rounding that puts a key into the bucket being emptied only reprocesses that vertex.
 class BucketQueue {
  public:
@@ -110,22 +117,16 @@ class BucketQueue {
     occupied_[b / 64] |= uint64_t{1} << (b % 64);
     ++size_;
   }
-  std::pair<double, uint32_t> pop() {
+  // Moves the entries of the lowest non-empty bucket into `batch` (its old contents are dropped;
+  // the bucket keeps its storage). The queue must not be empty. Entries pushed meanwhile into
+  // the same bucket are taken by the next call.
+  void takeLowestBucket(std::vector<std::pair<double, uint32_t>>& batch) {
     std::size_t b = current_;
     if (buckets_[b].empty()) b = current_ = nextOccupied(b);
-    const std::pair<double, uint32_t> top = buckets_[b].back();
-    buckets_[b].pop_back();
-    if (buckets_[b].empty()) occupied_[b / 64] &= ~(uint64_t{1} << (b % 64));
-    --size_;
-    return top;
-  }
-  // The vertex the next pop() returns if no push comes first and the bucket being emptied is
-  // not empty (for prefetching).
-  bool peekSameBucket(uint32_t& v) const {
-    const auto& bucket = buckets_[current_];
-    if (bucket.empty()) return false;
-    v = bucket.back().second;
-    return true;
+    batch.clear();
+    batch.swap(buckets_[b]);
+    occupied_[b / 64] &= ~(uint64_t{1} << (b % 64));
+    size_ -= batch.size();
   }
 
  private:

@@ -2,6 +2,7 @@
 #include <omp.h>
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <iterator>
 #include <numbers>
@@ -283,6 +284,22 @@ TEST(Geodesic, RefinedFallsBackToTheRadixHeapWhenEdgeLengthsSpanTooMuch) {
   const double e_refined = rms(s, AnalyticShape::kPlane, [&](uint32_t src) { return refined.run(src); });
   EXPECT_LT(e_refined, 0.01);
   EXPECT_NEAR(refined.run(7)[s.size() - 1], 1e-6, 1e-12);
+}
+
+// A run reuses the scratch of the last (the batch, its open edges and triangle jobs, grown to the
+// largest batch so far): a run after runs from elsewhere gives the same bits as the first.
+TEST(Geodesic, RefinedRunsDoNotDependOnTheRunsBefore) {
+  const SurfelSet s = analyticSurfels(AnalyticShape::kCylinder, Sampling::kRandom, 5);
+  Result<SurfelGraph> g = buildSurfelGraph(s);
+  ASSERT_TRUE(g.ok());
+  RefinedGeodesicSolver refined(s, *g);
+  const std::span<const double> d = refined.run(17);
+  const std::vector<double> first(d.begin(), d.end());
+  refined.run(4000);
+  refined.run(0);
+  std::span<const double> again = refined.run(17);
+  for (std::size_t i = 0; i < s.size(); ++i) ASSERT_EQ(std::bit_cast<uint64_t>(first[i]), std::bit_cast<uint64_t>(again[i])) << i;
+  EXPECT_EQ(first[17], 0.0);
 }
 
 TEST(Geodesic, RefinedDistancesNeverGoBelowTheStraightLine) {
