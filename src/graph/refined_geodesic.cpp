@@ -84,16 +84,15 @@ struct RefinedGeodesicSolver::Impl {
   };
   std::vector<uint32_t> fan_offsets;
   std::vector<FanSlot> fan;
-  // Edge e = (u → w), CSR by u. When u is in w's fan, edge.triangles indexes copies of w's fan
-  // triangles (u, next, w) and (prev, u, w) with their third corners, stored apart (a run reads
-  // them only for the edges it relaxes) in the edges' order, so that a run reads them in order
-  // where slots of the fans would be read at random. Entry 0 stands for every edge whose u is not
-  // in w's fan (most of them where the degree exceeds the fan size): its corners are the vertex
-  // n, whose distance stays +inf. triangle_offsets[u] is u's first entry.
+  // Edge e = (u → w), CSR by u, the edges whose u is in w's fan first. The j-th of those has,
+  // at entry triangle_offsets[u] + j and apart (a run reads them only for the edges it relaxes),
+  // copies of w's fan triangles (u, next, w) and (prev, u, w) with their third corners: a run
+  // reads them in order, where slots of the fans would be read at random. Entry 0 stands for
+  // every edge whose u is not in w's fan (most of them where the degree exceeds the fan size):
+  // its corners are the vertex n, whose distance stays +inf.
   struct Edge {
     uint32_t target;
     float length;
-    uint32_t triangles;
   };
   struct EdgeTriangles {
     uint32_t next, prev;
@@ -116,7 +115,7 @@ struct RefinedGeodesicSolver::Impl {
     uint32_t open;      // index into open_edges
   };
   std::vector<std::pair<double, uint32_t>> batch;
-  std::vector<uint32_t> open_edges;
+  std::vector<uint32_t> open_edges, open_entries;
   std::vector<double> open_keys, open_candidates;
   std::vector<TriangleJob> triangle_jobs;
   RadixHeapQueue radix;
@@ -194,14 +193,17 @@ struct RefinedGeodesicSolver::Impl {
     edge_triangles.assign(triangle_offsets[n], EdgeTriangles{none, none, {}, {}});
 #pragma omp parallel for schedule(dynamic, 1024)
     for (std::size_t u = 0; u < n; ++u) {
-      uint32_t out = edge_offsets[u], entry = triangle_offsets[u];
-      for (uint32_t e = graph->offsets[order[u]]; e < graph->offsets[order[u] + 1]; ++e, ++out) {
+      uint32_t in_fan = edge_offsets[u], entry = triangle_offsets[u];
+      uint32_t not_in_fan = in_fan + (triangle_offsets[u + 1] - entry);
+      for (uint32_t e = graph->offsets[order[u]]; e < graph->offsets[order[u] + 1]; ++e) {
         const uint32_t w = rank[graph->targets[e]];
-        edges[out] = {w, static_cast<float>(graph->weights[e]), 0};
+        const Edge edge{w, static_cast<float>(graph->weights[e])};
         if (const FanSlot* after = slotOf(static_cast<uint32_t>(u), w)) {
           const FanSlot* before = after == &fan[fan_offsets[w]] ? &fan[fan_offsets[w + 1] - 1] : after - 1;
-          edge_triangles[entry] = {after->next_corner, before->corner, after->triangle, before->triangle};
-          edges[out].triangles = entry++;
+          edge_triangles[entry++] = {after->next_corner, before->corner, after->triangle, before->triangle};
+          edges[in_fan++] = edge;
+        } else {
+          edges[not_in_fan++] = edge;
         }
       }
     }
@@ -239,11 +241,13 @@ struct RefinedGeodesicSolver::Impl {
       }
       if (open_edges.size() < edge_count) {
         open_edges.resize(edge_count);
+        open_entries.resize(edge_count);
         open_keys.resize(edge_count);
         open_candidates.resize(edge_count);
         triangle_jobs.resize(2 * edge_count);
       }
       uint32_t* open = open_edges.data();
+      uint32_t* open_entry = open_entries.data();
       double* key = open_keys.data();
       double* candidate = open_candidates.data();
       TriangleJob* job = triangle_jobs.data();
@@ -254,9 +258,12 @@ struct RefinedGeodesicSolver::Impl {
       uint32_t open_count = 0;
       for (const auto& [d, u] : batch) {
         if (d != d_of[u]) continue;
-        prefetchRange(triangles + triangle_offsets[u], triangles + triangle_offsets[u + 1]);
+        const uint32_t first_entry = triangle_offsets[u], entries = triangle_offsets[u + 1] - first_entry;
+        prefetchRange(triangles + first_entry, triangles + first_entry + entries);
         for (uint32_t e = offsets[u], end = offsets[u + 1]; e < end; ++e) {
+          const uint32_t j = e - offsets[u];
           open[open_count] = e;
+          open_entry[open_count] = j < entries ? first_entry + j : 0;
           key[open_count] = d;
           open_count += d_of[edge[e].target] > d;
         }
@@ -265,7 +272,7 @@ struct RefinedGeodesicSolver::Impl {
       for (uint32_t k = 0; k < open_count; ++k) {
         const double d = key[k];
         candidate[k] = d + edge[open[k]].length;
-        const uint32_t entry = edge[open[k]].triangles;
+        const uint32_t entry = open_entry[k];
         const EdgeTriangles& t = triangles[entry];
         const double d_next = d_of[t.next], d_prev = d_of[t.prev];
         job[job_count] = {d_next, 2 * entry, k};
