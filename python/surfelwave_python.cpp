@@ -474,6 +474,7 @@ py::tuple pyCompress(py::object surfels, py::object positions, py::object normal
     r["split_trials"] = report.split_trials;
   }
   r["stages"] = stagesDict(report.stages);
+  if (!report.mapping.steps.empty()) r["map_steps"] = stagesDict(report.mapping.steps);
   r["ms"] = millisecondsSince(start);
   if (max_error) {
     r["e_rms_dbb"] = number(report.e_rms);
@@ -667,6 +668,7 @@ py::tuple pyMapToSphere(py::object surfels, std::size_t refs, bool baseline, boo
   r["stress"] = stress;
   r["scale"] = number(map.scale);
   r["coverage"] = number(report.mds.coverage);
+  r["steps"] = stagesDict(report.steps);
   r["ms"] = millisecondsSince(start);
   r["mapping_error"] = py::array_t<double>(py::ssize_t(map.error.per_surfel.size()), map.error.per_surfel.data());
   return py::make_tuple(vectorArray(map.sphere), r);
@@ -815,7 +817,8 @@ Every prefix of the stream decodes (decompress(max_bytes=...)).
 The report has the keys of `compress --json` (surfels_in, level, level_trials, grid_vertices, channels, bytes,
 header_bytes, bits_per_surfel, planes, mapping_error_rms, folded_fraction, resample_fallback,
 local_frames, flipped_grid_fraction, trimmed_vertices, trim_mask_bytes, split_color (with it
-color_share, color_level, geometry_stream_bytes, color_stream_bytes, split_trials), stages {stage: ms}, ms; with
+color_share, color_level, geometry_stream_bytes, color_stream_bytes, split_trials), stages {stage: ms},
+map_steps {step: ms} (when the map was made here), ms; with
 max_error also e_rms_dbb, max_error_met, rate_search_steps); not peak_rss_mb.
 Raises surfelwave.Error: invalid_argument (fewer than 32 surfels), disconnected, not_genus_0.
 Cost: dominated by the spherical map, O(refs * N log N); seconds for 10^4 surfels.)");
@@ -871,7 +874,7 @@ its length. The graph path, straightened on the surface when refine=True. Option
 Maps a genus-0 surfel set onto the unit sphere (dense spherical MDS of `refs` farthest-point references,
 then fold removal unless keep_folds): (N, 3) unit vectors, one per surfel, as `surfelwave map` writes in
 u_x u_y u_z, and a report with the keys of `map --json` (refs, mapping_error_rms, folded_fraction,
-folded_before_repair, stress, scale, coverage, ms) plus "mapping_error" (N,), eq. 3 per surfel.
+folded_before_repair, stress, scale, coverage, steps {step: ms}, ms) plus "mapping_error" (N,), eq. 3 per surfel.
 scale: "fitted", "farthest-pair" or "median". baseline: the paper's Table 4 baseline. Missing normals
 and radii are estimated. Cost: refs Dijkstra runs and O(refs * N) per MDS sweep.)");
 

@@ -25,32 +25,12 @@
 #include "transform/local_frame.h"
 #include "transform/spherical_wavelet.h"
 #include "util/knn.h"
+#include "util/stage_clock.h"
 
 namespace surfelwave {
 namespace {
 
 // Times consecutive stages into a report and tells the progress callback where the job is.
-class StageClock {
- public:
-  StageClock(std::vector<StageTime>& out, ProgressCallback progress) : out_(out), progress_(std::move(progress)) {}
-  void begin(const std::string& stage, double fraction) {
-    finish();
-    stage_ = stage;
-    start_ = std::chrono::steady_clock::now();
-    if (progress_) progress_(stage, fraction);
-  }
-  void finish() {
-    if (stage_.empty()) return;
-    out_.push_back({stage_, std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start_).count()});
-    stage_.clear();
-  }
-
- private:
-  std::vector<StageTime>& out_;
-  ProgressCallback progress_;
-  std::string stage_;
-  std::chrono::steady_clock::time_point start_;
-};
 
 // Resampling: a node enters a grid vertex's value only when it lies within this many local
 // spacings of the vertex's nearest node in 3-D (ResampleOptions::geometry_gate).
@@ -774,7 +754,10 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
   clock.begin("map", 0.05);
   Result<SphereMap> map = SphereMap{};
   if (options.sphere.empty()) {
-    map = mapToSphere(work, options.mapping, &r.mapping);
+    MappingOptions mapping = options.mapping;
+    if (options.progress)
+      mapping.progress = [&](const std::string& step, double done) { options.progress("map: " + step, 0.05 + 0.15 * done); };
+    map = mapToSphere(work, mapping, &r.mapping);
     if (!map.ok()) return map.status();
   } else {
     if (options.sphere.size() != n)

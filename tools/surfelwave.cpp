@@ -326,6 +326,12 @@ sw::Status checkGenusZero(const std::string& path, const sw::MeshTopology& topol
                         "tunnel has no fold-free map onto the sphere");
 }
 
+JsonObject stagesJson(const std::vector<sw::StageTime>& stages) {
+  JsonObject j;
+  for (const sw::StageTime& t : stages) j.add(t.stage, t.ms);
+  return j;
+}
+
 int runMap(const MapArgs& a, const OutputOptions& output) {
   const auto start = std::chrono::steady_clock::now();
   if (sw::Status s = checkPlyOutput(a.out); !s.ok()) return fail(s);
@@ -344,6 +350,9 @@ int runMap(const MapArgs& a, const OutputOptions& output) {
                       : a.scale == "median"      ? sw::GeodesicScale::kMedianEccentricity
                                                  : sw::GeodesicScale::kFitted;
   if (!output.json) std::fprintf(stderr, "surfelwave: mapping %zu surfels with %zu references\n", surfels->size(), a.refs);
+  options.progress = [](const std::string& step, double fraction) {
+    std::fprintf(stderr, "surfelwave: [%3.0f%%] map: %s\n", 100.0 * fraction, step.c_str());
+  };
   sw::MappingReport report;
   sw::Result<sw::SphereMap> map = sw::mapToSphere(*surfels, options, &report);
   if (!map.ok()) return fail(map.status());
@@ -370,6 +379,7 @@ int runMap(const MapArgs& a, const OutputOptions& output) {
       .add("stress", stress)
       .add("scale", map->scale)
       .add("coverage", report.mds.coverage)
+      .add("steps", stagesJson(report.steps))
       .add("ms", millisecondsSince(start));
   if (output.json) {
     std::printf("%s\n", j.str().c_str());
@@ -393,11 +403,6 @@ double peakRssMegabytes() {
   return 0.0;
 }
 
-JsonObject stagesJson(const std::vector<sw::StageTime>& stages) {
-  JsonObject j;
-  for (const sw::StageTime& t : stages) j.add(t.stage, t.ms);
-  return j;
-}
 
 struct CompressArgs {
   std::string in, out;
@@ -519,9 +524,9 @@ int runCompress(const CompressArgs& a) {
           .add("geometry_stream_bytes", report.geometry_stream_bytes)
           .add("color_stream_bytes", report.color_stream_bytes)
           .add("split_trials", report.split_trials);
-    j.add("stages", stagesJson(report.stages))
-        .add("ms", ms)
-        .add("peak_rss_mb", peakRssMegabytes());
+    j.add("stages", stagesJson(report.stages));
+    if (!report.mapping.steps.empty()) j.add("map_steps", stagesJson(report.mapping.steps));
+    j.add("ms", ms).add("peak_rss_mb", peakRssMegabytes());
     if (a.max_error > 0.0)
       j.add("e_rms_dbb", report.e_rms).add("max_error_met", report.max_error_met).add("rate_search_steps", report.rate_search_steps);
     std::printf("%s\n", j.str().c_str());

@@ -18,9 +18,6 @@
 
 namespace surfelwave {
 
-// Called with a stage name and the fraction of the whole job done, from the calling thread.
-using ProgressCallback = std::function<void(const std::string& stage, double fraction)>;
-
 enum class DetailFrames { kAuto, kLocal, kXyz };
 
 struct CompressOptions {
@@ -80,11 +77,6 @@ struct CompressOptions {
   // maps the surfels itself with `mapping`. The same map gives the same stream.
   SpherePoints sphere;
   ProgressCallback progress;
-};
-
-struct StageTime {
-  std::string stage;
-  double ms = 0.0;
 };
 
 struct CompressReport {

@@ -5,6 +5,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <utility>
 #include <vector>
@@ -116,6 +117,14 @@ Result<SpherePoints> foldFreeMap(const SurfelSet& surfels, const SurfelGraph& gr
 
 // ---- The whole stage (src/mapping/map_to_sphere.cpp) ----
 
+// Called with a stage name and the fraction of the whole job done, from the calling thread.
+using ProgressCallback = std::function<void(const std::string& stage, double fraction)>;
+
+struct StageTime {
+  std::string stage;
+  double ms = 0.0;
+};
+
 struct MappingOptions {
   std::size_t references = 100;
   bool baseline = false;     // the paper's Table 4 baseline instead of the dense method
@@ -125,6 +134,9 @@ struct MappingOptions {
   SphericalMdsOptions mds;
   FoldFreeOptions fold_free;
   std::size_t error_samples = 100;  // surfels of eq. 3
+  // At the start of each step ("graph", "references", "spherical MDS", "fold-free map",
+  // "measures"), with the fraction of the map's work done before it (typical shares, not timed).
+  ProgressCallback progress;
 };
 
 struct MappingReport {
@@ -135,6 +147,7 @@ struct MappingReport {
   double folded_fraction = 0.0;
   double mapping_error_rms = 0.0;
   double ms = 0.0;
+  std::vector<StageTime> steps;  // the steps above, in order, with their times
 };
 
 struct SphereMap {

@@ -5,6 +5,7 @@
 #include <string>
 
 #include "surfelwave/mapping.h"
+#include "util/stage_clock.h"
 
 namespace surfelwave {
 
@@ -12,6 +13,8 @@ Result<SphereMap> mapToSphere(const SurfelSet& surfels, const MappingOptions& op
   const auto start = std::chrono::steady_clock::now();
   MappingReport local;
   MappingReport& r = report ? *report : local;
+  r.steps.clear();
+  StageClock clock(r.steps, options.progress);
   if (!surfels.hasNormals() || !surfels.hasRadii())
     return Status(ErrorCode::kMissingProperty, "map: the surfels need normals and radii (estimate them first)");
 
@@ -19,6 +22,7 @@ Result<SphereMap> mapToSphere(const SurfelSet& surfels, const MappingOptions& op
   // surface; a second piece of real size means the input is not one surface.
   SurfelGraphOptions graph_options = options.graph;
   graph_options.components = ComponentPolicy::kBridge;
+  clock.begin("graph", 0.0);
   Result<SurfelGraph> graph = buildSurfelGraph(surfels, graph_options, &r.graph);
   if (!graph.ok()) return graph.status();
   const std::size_t stray_limit = std::max<std::size_t>(10, surfels.size() / 1000);
@@ -31,10 +35,12 @@ Result<SphereMap> mapToSphere(const SurfelSet& surfels, const MappingOptions& op
                       sizes + (r.graph.components > 5 ? ", ..." : "") +
                       "); a spherical map needs one connected genus-0 surface");
   }
+  clock.begin("references", 0.02);
   Result<ReferenceSet> refs = selectReferences(*graph, std::min(options.references, surfels.size()));
   if (!refs.ok()) return refs.status();
   r.references = refs->indices.size();
 
+  clock.begin("spherical MDS", 0.1);
   Result<SpherePoints> sphere = options.baseline ? baselineSphericalMds(*refs, options.mds, &r.mds)
                                                  : sphericalMds(*refs, options.mds, &r.mds);
   if (!sphere.ok()) return sphere.status();
@@ -42,6 +48,7 @@ Result<SphereMap> mapToSphere(const SurfelSet& surfels, const MappingOptions& op
   map.scale = r.mds.scale;
   map.sphere = std::move(*sphere);
   if (options.remove_folds) {
+    clock.begin("fold-free map", 0.2);
     // Folds over a larger part are global (a mirrored side): no local repair undoes them, and
     // foldFreeMap builds the map from scratch.
     if (foldedFraction(surfels, *graph, map.sphere) > options.rebuild_folded) map.sphere.clear();
@@ -50,9 +57,11 @@ Result<SphereMap> mapToSphere(const SurfelSet& surfels, const MappingOptions& op
     if (!repaired.ok()) return repaired.status();
     map.sphere = std::move(*repaired);
   }
+  clock.begin("measures", 0.95);
   r.folded_fraction = foldedFraction(surfels, *graph, map.sphere);
   map.error = mappingError(*graph, map.sphere, map.scale, options.error_samples);
   r.mapping_error_rms = map.error.rms;
+  clock.finish();
   r.ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
   return map;
 }

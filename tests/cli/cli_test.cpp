@@ -164,6 +164,15 @@ TEST(Cli, MapWritesUnitVectorsAndErrorsAndRefusesTwoPieces) {
   for (const char* key : {"\"refs\": 20", "\"mapping_error_rms\"", "\"folded_fraction\": 0,", "\"stress\"",
                           "\"scale\"", "\"ms\""})
     EXPECT_NE(r.out.find(key), std::string::npos) << key << " in " << r.out;
+  // Each step is timed in the JSON and announced on stderr, in order.
+  std::size_t json_at = r.out.find("\"steps\": {"), err_at = 0;
+  ASSERT_NE(json_at, std::string::npos) << r.out;
+  for (const char* step : {"graph", "references", "spherical MDS", "fold-free map", "measures"}) {
+    json_at = r.out.find("\"" + std::string(step) + "\": ", json_at);
+    EXPECT_NE(json_at, std::string::npos) << step << " in " << r.out;
+    err_at = r.err.find("] map: " + std::string(step) + "\n", err_at);
+    EXPECT_NE(err_at, std::string::npos) << step << " in " << r.err;
+  }
   Result<Mesh> mapped = readPly(out.string());
   ASSERT_TRUE(mapped.ok());
   const SurfelSet& s = mapped->vertices;

@@ -19,13 +19,14 @@ OPTION_SETS = [
 ]
 
 # Keys whose values are timings or process measures, not results.
-UNTIMED = {"ms", "stages", "peak_rss_mb"}
+UNTIMED = {"ms", "stages", "map_steps", "peak_rss_mb"}
 
 
 def assert_reports_agree(python_report, cli_report):
     assert set(python_report) == set(cli_report) - {"peak_rss_mb"}
-    if "stages" in cli_report:
-        assert list(python_report["stages"]) == list(cli_report["stages"])
+    for timed in ("stages", "map_steps"):
+        if timed in cli_report:
+            assert list(python_report[timed]) == list(cli_report[timed])
     for key in set(python_report) - UNTIMED:
         mine, theirs = python_report[key], cli_report[key]
         if isinstance(mine, float) or isinstance(theirs, float):
