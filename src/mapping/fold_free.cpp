@@ -44,7 +44,8 @@
 //    topology). Every other surfel is then placed by the first-order (least-squares local) maps
 //    of the nearby kept surfels, the resulting scattered folds are untangled by the penalty alone,
 //    repaired as in 3, and kFineIterations Newton steps of 2 follow on all surfels. If that does
-//    not end fold-free, 1 and 2 run on the full set.
+//    not end fold-free, 1 and 2 run on the full set (up to kDirectHarmonicMax surfels; above, the
+//    multilevel map is kept with its folds, which the report counts).
 //
 // Cost: step 2 is O(n·N) per evaluation (n references) plus O(E) per CG product; a few hundred
 // Newton steps on crushed shapes (the armadillo, 14.6k surfels: about a minute). Determinism:
@@ -92,6 +93,9 @@ constexpr double kMaxStepRad = 0.2;    // largest point move per line-search tri
 constexpr std::size_t kMultilevelMin = 20000;  // from this many surfels, solve on a subset first
 constexpr std::size_t kCoarseTarget = 5000;    // its size
 constexpr int kFineIterations = 10;            // Newton steps on all surfels after the subset
+// Above this many surfels the full-set fallback of 4 is not tried: its sparse LDLT of the graph
+// Laplacian fills in beyond reach (1.28M surfels: over 7.5 GB and still factorising after 5 min).
+constexpr std::size_t kDirectHarmonicMax = 400000;
 
 // Cephes' atan rational approximation on [0, π/4]: atan(t) ≈ t + t z P(z) / Q(z), z = t², with
 // Q monic (its leading 1 is not stored). Both arc functions below evaluate these by Horner.
@@ -1476,9 +1480,9 @@ Result<SpherePoints> foldFreeMap(const SurfelSet& surfels, const SurfelGraph& gr
 
   // Large sets: 1 and 2 on a subset of about kCoarseTarget surfels (the stage that needs a few
   // hundred Newton steps), every other surfel harmonic between them, then 3 and a short 2.
-  auto buildMultilevel = [&](bool first) -> Result<SpherePoints> {
+  auto buildMultilevel = [&](bool first, std::size_t target) -> Result<SpherePoints> {
     double radius = 0.0;
-    const std::vector<uint32_t> chosen = coarseSubset(surfels, refs, kCoarseTarget, radius);
+    const std::vector<uint32_t> chosen = coarseSubset(surfels, refs, target, radius);
     SurfelSet coarse;
     for (uint32_t i : chosen) {
       coarse.position.push_back(surfels.position[i]);
@@ -1497,7 +1501,9 @@ Result<SpherePoints> foldFreeMap(const SurfelSet& surfels, const SurfelGraph& gr
     FoldFreeReport coarse_report;
     Result<SpherePoints> coarse_map = foldFreeMap(coarse, coarse_graph, coarse_refs, scale, {}, options, &coarse_report);
     if (!coarse_map.ok()) return coarse_map.status();
-    if (coarse_report.folded_after > 0.0) return Status(ErrorCode::kInvalidArgument, "coarse map folded");
+    if (coarse_report.folded_after > 0.0)
+      return Status(ErrorCode::kInvalidArgument, "fold-free map: the map of a subset of " + std::to_string(chosen.size()) +
+                                                     " surfels stays folded");
     for (const StressStep& step : coarse_report.stress)
       rep.stress.push_back({(first ? "coarse-" : "rebuilt-coarse-") + step.step, step.stress});
     // Prolongation: every other surfel placed by the first-order (least-squares local) maps of
@@ -1571,8 +1577,12 @@ Result<SpherePoints> foldFreeMap(const SurfelSet& surfels, const SurfelGraph& gr
       // The subset's graph can join thin parts that the full graph keeps apart; then its map
       // folds, and the full set is solved directly.
       const std::size_t logged = rep.stress.size();
-      Result<SpherePoints> x = buildMultilevel(first);
-      if (x.ok() && foldedFraction(surfels, graph, *x) == 0.0) return x;
+      Result<SpherePoints> x = buildMultilevel(first, kCoarseTarget);
+      // A denser subset where the coarse map folds (a thin part its graph cannot resolve), on
+      // sets too large for the direct fallback.
+      if (!x.ok() && n > kDirectHarmonicMax) x = buildMultilevel(first, 4 * kCoarseTarget);
+      if (x.ok() && (foldedFraction(surfels, graph, *x) == 0.0 || n > kDirectHarmonicMax)) return x;
+      if (n > kDirectHarmonicMax) return x.status();
       rep.stress.resize(logged);
     }
     HarmonicStart harmonic(surfels, graph, refs);
