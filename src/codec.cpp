@@ -30,8 +30,6 @@
 namespace surfelwave {
 namespace {
 
-// Times consecutive stages into a report and tells the progress callback where the job is.
-
 // Resampling: a node enters a grid vertex's value only when it lies within this many local
 // spacings of the vertex's nearest node in 3-D (ResampleOptions::geometry_gate).
 constexpr double kGeometryGate = 4.0;

@@ -403,7 +403,6 @@ double peakRssMegabytes() {
   return 0.0;
 }
 
-
 struct CompressArgs {
   std::string in, out;
   double bpp = 0.0;

@@ -86,8 +86,8 @@ class RadixHeapQueue {
 // lowest non-empty bucket cannot be improved by another of that bucket (every edge adds ≥ δ), so
 // a bucket is taken whole and scanned in any order, and no entry ever moves. Keys live within
 // the longest edge of the key being scanned, so a ring of 2^k ≥ longest/δ + 3 buckets holds
-// them, with one bit per bucket to find the next non-empty one. Suits graphs whose edge lengths span < 4096×; a
-// rounding that puts a key into the bucket being emptied only reprocesses that vertex.
+// them, with one bit per bucket to find the next non-empty one. Suits graphs whose edge lengths
+// span < 4096×; a rounding that puts a key into the bucket being scanned only rescans that vertex.
 class BucketQueue {
  public:
   static constexpr std::size_t kMaxBuckets = 4096;
