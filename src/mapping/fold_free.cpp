@@ -79,6 +79,8 @@ using Vec2 = Eigen::Vector2d;
 using Vec3 = Eigen::Vector3d;
 
 constexpr std::size_t kBlock = 512;
+// Points per block of the stress loop: its per-point arrays stay within the L1 cache.
+constexpr std::size_t kStressBlock = 256;
 // Loops over fewer items run on one thread: on a shared machine a thread that waits for a
 // descheduled sibling at every barrier costs more than the work.
 constexpr std::size_t kParallelMin = 2048;
@@ -265,9 +267,10 @@ void mirror(SpherePoints& x) {
 //
 // One block of points against one reference at a time, the points held as separate arrays so
 // that L of them go through the loop together (GCC vector extensions; L = 8, 4 or 2 as the CPU
-// has AVX-512, AVX2 or only SSE2). Each lane repeats the operations of the scalar code in its
-// order, masked pairs contribute exact zeros, and the sums over the block run in point order:
-// the results are bit-identical to the scalar loop and the same on every CPU.
+// has AVX-512, AVX2 or only SSE2). Each lane repeats the same operations, masked pairs
+// contribute exact zeros, a point's sums run over the references in order, and the sums over
+// the block's points (the energy, a free reference's gradient) in the fixed order of Partials:
+// the results are the same on every CPU.
 #define SW_INLINE [[gnu::always_inline]] inline
 
 template <std::size_t L>
@@ -333,26 +336,59 @@ struct Lanes {
 
 constexpr std::size_t kMaxLanes = 8;
 
+// Sums over a block in one order on every CPU: four partial sums, the k-th term going to
+// partial k mod 4 in ascending k, combined as (p0 + p1) + (p2 + p3). A vector of L lanes holds
+// the terms k .. k + L − 1 (k a multiple of L, the loop a multiple of 8 long).
+template <std::size_t L>
+struct Partials;
+template <>
+struct Partials<4> {
+  using V = VectorTypes<4>::V;
+  V acc{};
+  SW_INLINE void add(V v, std::size_t) { acc += v; }
+  SW_INLINE double total() const { return (acc[0] + acc[1]) + (acc[2] + acc[3]); }
+};
+template <>
+struct Partials<8> {
+  using V = VectorTypes<8>::V;
+  VectorTypes<4>::V acc{};
+  SW_INLINE void add(V v, std::size_t) {
+    acc += __builtin_shufflevector(v, v, 0, 1, 2, 3);
+    acc += __builtin_shufflevector(v, v, 4, 5, 6, 7);
+  }
+  SW_INLINE double total() const { return (acc[0] + acc[1]) + (acc[2] + acc[3]); }
+};
+template <>
+struct Partials<2> {
+  using V = VectorTypes<2>::V;
+  V low{}, high{};  // partials 0, 1 and 2, 3
+  SW_INLINE void add(V v, std::size_t k) {
+    if (k & 2)
+      high += v;
+    else
+      low += v;
+  }
+  SW_INLINE double total() const { return (low[0] + low[1]) + (high[0] + high[1]); }
+};
+
 struct StressBlock {
   std::size_t len = 0;  // points; the lanes up to a multiple of kMaxLanes are padding with allow = 0
   // The block's points, their tangent bases, and 1 / 0 masks: free, and (all ones) any point.
-  alignas(64) double px[kBlock], py[kBlock], pz[kBlock];
-  alignas(64) double e1x[kBlock], e1y[kBlock], e1z[kBlock], e2x[kBlock], e2y[kBlock], e2z[kBlock];
-  alignas(64) double is_free[kBlock], ones[kBlock];
+  alignas(64) double px[kStressBlock], py[kStressBlock], pz[kStressBlock];
+  alignas(64) double e1x[kStressBlock], e1y[kStressBlock], e1z[kStressBlock];
+  alignas(64) double e2x[kStressBlock], e2y[kStressBlock], e2z[kStressBlock];
+  alignas(64) double is_free[kStressBlock], ones[kStressBlock];
   // Per point: gradient (g0, g1) and Gauss–Newton block (h0, h1, h2) in its tangent basis.
-  alignas(64) double g0[kBlock], g1[kBlock], h0[kBlock], h1[kBlock], h2[kBlock];
-  // Per pair of the current reference: the energy term, and the reference's gradient and
-  // Hessian terms, summed afterwards in point order.
-  alignas(64) double term[kBlock], rg[3][kBlock], rh[6][kBlock];
+  alignas(64) double g0[kStressBlock], g1[kStressBlock], h0[kStressBlock], h1[kStressBlock], h2[kStressBlock];
   // The reference row and the pair weights, gathered when the block's points are not
   // consecutive (or when the padding lanes would read past the end of a row).
-  alignas(64) float delta[kBlock], weight[kBlock];
+  alignas(64) float delta[kStressBlock], weight[kStressBlock];
   std::vector<int32_t> ref_slot;  // reference → its position in the block, or −1
 };
-static_assert(kBlock % kMaxLanes == 0);
+static_assert(kStressBlock % kMaxLanes == 0);
 
 // The pairs of one reference r at xr with the block's points (allow = 0: pair skipped). Adds the
-// energy terms to e in point order; with kGradient the points' tangent sums too, and with
+// block's energy to e; with kGradient the points' tangent sums too, and with
 // kReferenceFree the reference's gradient and Hessian sums (ref[0..2], ref[3..8]).
 template <std::size_t L, bool kGradient, bool kReferenceFree>
 SW_INLINE void stressPairsIn(StressBlock& s, const Vec3& xr, const float* delta_row, const float* weight_row,
@@ -363,6 +399,7 @@ SW_INLINE void stressPairsIn(StressBlock& s, const Vec3& xr, const float* delta_
   const double rx = xr.x(), ry = xr.y(), rz = xr.z();
   const V zero{};
   const std::size_t end = (s.len + kMaxLanes - 1) / kMaxLanes * kMaxLanes;
+  Partials<L> energy, ref_grad[3], ref_hess[6];
   for (std::size_t k = 0; k < end; k += L) {
     const V jx = W::load(s.px + k), jy = W::load(s.py + k), jz = W::load(s.pz + k);
     // The operation order of Eigen's dot, cross and norm, which the scalar loop used.
@@ -375,7 +412,7 @@ SW_INLINE void stressPairsIn(StressBlock& s, const Vec3& xr, const float* delta_
     // lowers a & of masks, and a comparison by !=, lane by lane.
     const Mask pair = W::select(W::load(allow + k) > zero, delta, zero) > zero;  // allow is 0 or 1
     const V res = W::select(pair, W::arc(sn, c) - delta, zero);  // finite
-    W::store(s.term + k, W::select(pair, w * res * res, zero));
+    energy.add(W::select(pair, w * res * res, zero), k);
     if constexpr (kGradient) {
       const V sn_pair = W::select(pair, sn, zero);
       const Mask grad = sn_pair >= 1e-14;
@@ -395,27 +432,22 @@ SW_INLINE void stressPairsIn(StressBlock& s, const Vec3& xr, const float* delta_
         // ∂d/∂x_r = −(x_j − c x_r) / s.
         const V tx = (jx - c * rx) * inv_s, ty = (jy - c * ry) * inv_s, tz = (jz - c * rz) * inv_s;
         const V wr = w2 * res;
-        W::store(s.rg[0] + k, W::select(grad, wr * tx, zero));
-        W::store(s.rg[1] + k, W::select(grad, wr * ty, zero));
-        W::store(s.rg[2] + k, W::select(grad, wr * tz, zero));
-        W::store(s.rh[0] + k, W::select(grad, w2 * tx * tx, zero));
-        W::store(s.rh[1] + k, W::select(grad, w2 * tx * ty, zero));
-        W::store(s.rh[2] + k, W::select(grad, w2 * tx * tz, zero));
-        W::store(s.rh[3] + k, W::select(grad, w2 * ty * ty, zero));
-        W::store(s.rh[4] + k, W::select(grad, w2 * ty * tz, zero));
-        W::store(s.rh[5] + k, W::select(grad, w2 * tz * tz, zero));
+        ref_grad[0].add(W::select(grad, wr * tx, zero), k);
+        ref_grad[1].add(W::select(grad, wr * ty, zero), k);
+        ref_grad[2].add(W::select(grad, wr * tz, zero), k);
+        ref_hess[0].add(W::select(grad, w2 * tx * tx, zero), k);
+        ref_hess[1].add(W::select(grad, w2 * tx * ty, zero), k);
+        ref_hess[2].add(W::select(grad, w2 * tx * tz, zero), k);
+        ref_hess[3].add(W::select(grad, w2 * ty * ty, zero), k);
+        ref_hess[4].add(W::select(grad, w2 * ty * tz, zero), k);
+        ref_hess[5].add(W::select(grad, w2 * tz * tz, zero), k);
       }
     }
   }
-  for (std::size_t k = 0; k < end; ++k) e += s.term[k];
+  e += energy.total();
   if constexpr (kGradient && kReferenceFree) {
-    double g[3] = {ref[0], ref[1], ref[2]}, h[6] = {ref[3], ref[4], ref[5], ref[6], ref[7], ref[8]};
-    for (std::size_t k = 0; k < end; ++k) {
-      for (int m = 0; m < 3; ++m) g[m] -= s.rg[m][k];
-      for (int m = 0; m < 6; ++m) h[m] += s.rh[m][k];
-    }
-    for (int m = 0; m < 3; ++m) ref[m] = g[m];
-    for (int m = 0; m < 6; ++m) ref[3 + m] = h[m];
+    for (int m = 0; m < 3; ++m) ref[m] -= ref_grad[m].total();
+    for (int m = 0; m < 6; ++m) ref[3 + m] += ref_hess[m].total();
   }
 }
 
@@ -548,7 +580,7 @@ class Objective {
       pair_points_.resize(n_);
       std::iota(pair_points_.begin(), pair_points_.end(), 0u);
     }
-    const std::size_t blocks = (pair_points_.size() + kBlock - 1) / kBlock;
+    const std::size_t blocks = (pair_points_.size() + kStressBlock - 1) / kStressBlock;
     block_ref_grad_.assign(blocks * refs_count_, Vec3::Zero());
     block_ref_hess_.assign(blocks * refs_count_, Eigen::Matrix3d::Zero());
     block_energy_.assign(blocks, 0.0);
@@ -658,7 +690,7 @@ class Objective {
     }) * inv_n;
 
     // Relative stress over the pairs with a free end.
-    const std::size_t blocks = (pair_points_.size() + kBlock - 1) / kBlock;
+    const std::size_t blocks = (pair_points_.size() + kStressBlock - 1) / kStressBlock;
     const double w_norm = stress_norm_;
     const bool stress = use_stress_ && refs_count_ > 0 && w_norm > 0.0;
     if (stress) {
@@ -672,7 +704,7 @@ class Objective {
       for (std::size_t b = 0; b < blocks; ++b) {
         Vec3* ref_grad = block_ref_grad_.data() + b * refs_count_;
         Eigen::Matrix3d* ref_hess = block_ref_hess_.data() + b * refs_count_;
-        const std::size_t begin = b * kBlock, end = std::min(pair_points_.size(), (b + 1) * kBlock);
+        const std::size_t begin = b * kStressBlock, end = std::min(pair_points_.size(), (b + 1) * kStressBlock);
         StressBlock& s = *stress_blocks_[omp_get_thread_num()];
         const std::size_t len = end - begin;
         const uint32_t* points = pair_points_.data() + begin;
