@@ -160,7 +160,7 @@ struct LocalMaps {
   std::vector<Vec2> coef;      // per CSR entry (i → j): ã_j
   std::vector<Vec2> self;      // per surfel: −Σ_j ã_j
   std::vector<uint8_t> active; // the neighbours span the tangent plane
-  std::vector<uint32_t> rev;   // CSR entry (i → j) → CSR entry (j → i)
+  std::vector<Vec2> coef_in;   // per CSR entry (j → i): the coef of the entry (i → j), ã_j of surfel i
   std::vector<double> area;    // per surfel, mean 1
 };
 
@@ -171,7 +171,7 @@ LocalMaps buildLocalMaps(const SurfelSet& surfels, const SurfelGraph& graph) {
   maps.coef.assign(graph.targets.size(), Vec2::Zero());
   maps.self.assign(n, Vec2::Zero());
   maps.active.assign(n, 0);
-  maps.rev.assign(graph.targets.size(), 0);
+  maps.coef_in.assign(graph.targets.size(), Vec2::Zero());
   maps.area.assign(n, 1.0);
 #pragma omp parallel for schedule(dynamic, 1024) if (n >= kParallelMin)
   for (std::size_t i = 0; i < n; ++i) {
@@ -196,13 +196,15 @@ LocalMaps buildLocalMaps(const SurfelSet& surfels, const SurfelGraph& graph) {
     } else {
       for (uint32_t k = graph.offsets[i]; k < graph.offsets[i + 1]; ++k) maps.coef[k].setZero();
     }
-    for (uint32_t k = graph.offsets[i]; k < graph.offsets[i + 1]; ++k) {
-      const uint32_t j = graph.targets[k];
-      const auto row = graph.neighbours(j);
-      const auto it = std::lower_bound(row.begin(), row.end(), static_cast<uint32_t>(i));
-      maps.rev[k] = graph.offsets[j] + static_cast<uint32_t>(it - row.begin());
-    }
   }
+#pragma omp parallel for schedule(dynamic, 1024) if (n >= kParallelMin)
+  for (std::size_t j = 0; j < n; ++j)
+    for (uint32_t k = graph.offsets[j]; k < graph.offsets[j + 1]; ++k) {
+      const uint32_t i = graph.targets[k];
+      const auto row = graph.neighbours(i);
+      const auto it = std::lower_bound(row.begin(), row.end(), static_cast<uint32_t>(j));
+      maps.coef_in[k] = maps.coef[graph.offsets[i] + static_cast<uint32_t>(it - row.begin())];
+    }
   if (surfels.hasRadii()) {
     double sum = 0.0;
     for (std::size_t i = 0; i < n; ++i) sum += surfels.radius[i] * surfels.radius[i];
@@ -535,7 +537,6 @@ class Objective {
     dq2_.assign(n_, Vec3::Zero());
     dqx_.assign(n_, Vec3::Zero());
     self_dq_.assign(n_, Vec3::Zero());
-    dq_of_neighbour_.assign(maps.graph->targets.size(), Vec3::Zero());
     basis1_.assign(n_, Vec3::Zero());
     basis2_.assign(n_, Vec3::Zero());
     g2_.assign(n_, Vec2::Zero());
@@ -616,6 +617,9 @@ class Objective {
   bool barrier() const { return penalty_ == Penalty::kBarrier; }
 
  private:
+  // ∂q_i / ∂x_j at the CSR entry e (j → i), from the last gradient's ∂q_i / ∂m1, ∂m2.
+  Vec3 dqIn(uint32_t e, uint32_t i) const { return maps_.coef_in[e].x() * dq1_[i] + maps_.coef_in[e].y() * dq2_[i]; }
+
   // Penalty value, first and second derivative in q.
   double penaltyValue(double q, double* slope, double* curv) const {
     *slope = 0.0;
@@ -654,7 +658,6 @@ class Objective {
       if (frob <= 0.0 || (penalty_ == Penalty::kBarrier && q <= 0.0)) {
         slope_[i] = curv_[i] = 0.0;
         dq1_[i] = dq2_[i] = dqx_[i] = self_dq_[i] = Vec3::Zero();
-        for (uint32_t e = g.offsets[i]; e < g.offsets[i + 1]; ++e) dq_of_neighbour_[maps_.rev[e]] = Vec3::Zero();
         continue;
       }
       double slope, curv;
@@ -666,11 +669,8 @@ class Objective {
       dq1_[i] = c * (m2.cross(xi) - q * p1);
       dq2_[i] = c * (xi.cross(m1) - q * p2);
       dqx_[i] = c * (m1.cross(m2) + q * (m1.dot(xi) * m1 + m2.dot(xi) * m2));
-      // ∂q_i / ∂x_i, and ∂q_i / ∂x_j stored at the edge j → i, so that the loops over the free
-      // points j (the gradient's, and the CG products') read their neighbours' terms in order.
+      // ∂q_i / ∂x_i; ∂q_i / ∂x_j is dqIn at the edge j → i, formed where it is read.
       self_dq_[i] = dqx_[i] + maps_.self[i].x() * dq1_[i] + maps_.self[i].y() * dq2_[i];
-      for (uint32_t e = g.offsets[i]; e < g.offsets[i + 1]; ++e)
-        dq_of_neighbour_[maps_.rev[e]] = maps_.coef[e].x() * dq1_[i] + maps_.coef[e].y() * dq2_[i];
     }
     min_q_ = min_q;
     if (want) {
@@ -810,7 +810,7 @@ class Objective {
         const uint32_t i = g.targets[e];
         // Flat penalties add exact zeros, which leave a sum from +0 unchanged: skipped.
         if (!maps_.active[i] || (slope_[i] == 0.0 && curv_[i] == 0.0)) continue;
-        const Vec3& dq = dq_of_neighbour_[e];
+        const Vec3 dq = dqIn(e, i);
         gj += slope_[i] * dq;
         hj += curv_[i] * dq * dq.transpose();
         coupled = coupled || curv_[i] != 0.0;
@@ -863,7 +863,7 @@ class Objective {
   std::vector<double> q_, slope_, curv_, block_energy_;
   std::vector<float> weight_;  // refs × N, row-major like the reference rows
   std::vector<Vec3> dq1_, dq2_, dqx_, basis1_, basis2_, h2_, block_ref_grad_;
-  std::vector<Vec3> self_dq_, dq_of_neighbour_;  // ∂q_i/∂x_i per surfel i; ∂q_i/∂x_j at the edge j → i
+  std::vector<Vec3> self_dq_;  // ∂q_i/∂x_i per surfel i
   std::vector<Vec2> g2_;
   std::vector<Eigen::Matrix3d> block_ref_hess_, stress_block_;
   std::vector<std::unique_ptr<StressBlock>> stress_blocks_;  // one per thread
@@ -904,7 +904,7 @@ class Objective {
       for (uint32_t e = g.offsets[j]; e < g.offsets[j + 1]; ++e) {
         const uint32_t i = g.targets[e];
         if (!maps_.active[i] || sdot_[i] == 0.0) continue;
-        r += sdot_[i] * dq_of_neighbour_[e];
+        r += sdot_[i] * dqIn(e, i);
       }
       out[k] = tangentPart(r, x[j]);
     }
