@@ -883,12 +883,16 @@ class Objective {
 #pragma omp parallel for schedule(static) if (curved_.size() >= kParallelMin)
     for (std::size_t k = 0; k < curved_.size(); ++k) {
       const uint32_t i = curved_[k];
-      double s = 0.0;
-      if (slot_[i] >= 0) s += self_dq_[i].dot(v[slot_[i]]);
+      // ∇q_i · v = ∂q/∂x_i · v_i + ∂q/∂m1 · Σ_j ã_j,1 v_j + ∂q/∂m2 · Σ_j ã_j,2 v_j.
+      Vec3 along1 = Vec3::Zero(), along2 = Vec3::Zero();
       for (uint32_t e = g.offsets[i]; e < g.offsets[i + 1]; ++e) {
         const int32_t f = slot_[g.targets[e]];
-        if (f >= 0) s += (maps_.coef[e].x() * dq1_[i] + maps_.coef[e].y() * dq2_[i]).dot(v[f]);
+        if (f < 0) continue;
+        along1 += maps_.coef[e].x() * v[f];
+        along2 += maps_.coef[e].y() * v[f];
       }
+      double s = dq1_[i].dot(along1) + dq2_[i].dot(along2);
+      if (slot_[i] >= 0) s += self_dq_[i].dot(v[slot_[i]]);
       sdot_[i] = curv_[i] * s;
     }
     out.resize(free_.size());
