@@ -48,9 +48,9 @@
 //    multilevel map is kept with its folds, which the report counts).
 //
 // Cost: step 2 is O(n·N) per evaluation (n references) plus O(E) per CG product; a few hundred
-// Newton steps on crushed shapes (the armadillo, 14.6k surfels: about a minute). Determinism:
-// every reduction is summed in fixed blocks in order, so results do not depend on the thread
-// count; the sparse factorisations are sequential.
+// Newton steps on crushed shapes (the armadillo, 14.6k surfels: 24 s, mapping_bench --quick).
+// Determinism: every reduction is summed in fixed blocks in order, so results do not depend on
+// the thread count; the sparse factorisations are sequential.
 #include <Eigen/Sparse>
 #include <Eigen/SparseCholesky>
 #include <algorithm>
