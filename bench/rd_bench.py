@@ -7,11 +7,12 @@ Draco (`draco_encoder -point_cloud`, positions only, -cl 10) at qp 4..12, both m
 and one PNG per metric (E_RMS and D2 PSNR against bits per surfel) into OUT_DIR.
 
   bench/rd_bench.py [--build build] [--out build/rd] [--models bunny,max-planck,...] [--rates ...]
+                    [--no-draco] [--compress-args "--area-warp 0"]
 
 The map is computed once per model (`surfelwave map`) and reused (`compress --sphere`); its time is
 reported in the CSV as map_ms. Progress goes to stderr.
 """
-import argparse, csv, json, os, subprocess, sys, time
+import argparse, csv, json, os, shlex, subprocess, sys, time
 
 import numpy as np
 
@@ -93,6 +94,7 @@ def main():
     ap.add_argument('--models', default=','.join(MODELS))
     ap.add_argument('--rates', default=','.join(str(r) for r in RATES))
     ap.add_argument('--no-draco', action='store_true')
+    ap.add_argument('--compress-args', default='', help='extra flags for every `surfelwave compress`, e.g. "--area-warp 0"')
     a = ap.parse_args()
     sw = os.path.join(a.build, 'surfelwave')
     out = a.out or os.path.join(a.build, 'rd')
@@ -118,7 +120,7 @@ def main():
                 continue
             try:
                 c = json.loads(run([sw, 'compress', ref, sfw, '--bpp', str(rate), '--sphere', mapped, '--no-color',
-                                    '--json']))
+                                    '--json'] + shlex.split(a.compress_args)))
             except RuntimeError as err:  # e.g. a budget that does not hold the header and the hole mask
                 print(f'  surfelwave {rate:5} bpp: failed, skipped: {str(err).splitlines()[-1]}', file=sys.stderr)
                 continue

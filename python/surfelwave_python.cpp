@@ -396,7 +396,8 @@ py::tuple pyCompress(py::object surfels, py::object positions, py::object normal
                      std::optional<double> bpp, std::optional<std::size_t> bytes, std::optional<double> max_error,
                      bool color, bool joint_color, double color_weight, std::optional<double> color_share,
                      double color_importance, int color_level_offset, std::size_t refs, std::optional<int> level_offset, bool trim_holes,
-                     bool allow_folds, const std::string& frames, py::object sphere, std::optional<int> threads) {
+                     bool allow_folds, const std::string& frames, double area_warp, py::object sphere,
+                     std::optional<int> threads) {
   checkThreads(threads);
   const auto start = std::chrono::steady_clock::now();
   sw::SurfelSet s;
@@ -436,6 +437,8 @@ py::tuple pyCompress(py::object surfels, py::object positions, py::object normal
   options.mapping.references = refs;
   options.trim_holes = trim_holes;
   options.allow_folds = allow_folds;
+  if (!(area_warp >= 0.0 && area_warp <= 1.0)) throw py::value_error("area_warp must be 0..1 (radians)");
+  options.area_warp = area_warp;
   options.frames = choice<sw::DetailFrames>(
       "frames", frames,
       {{"auto", sw::DetailFrames::kAuto}, {"local", sw::DetailFrames::kLocal}, {"xyz", sw::DetailFrames::kXyz}});
@@ -462,6 +465,10 @@ py::tuple pyCompress(py::object surfels, py::object positions, py::object normal
   r["resample_fallback"] = report.resample_fallback;
   r["local_frames"] = report.local_frames;
   r["flipped_grid_fraction"] = number(report.flipped_grid_fraction);
+  r["area_warp_steps"] = report.area_warp_steps;
+  r["area_warp_used"] = report.area_warp_used;
+  r["area_spread_before"] = number(report.area_spread_before);
+  r["area_spread_after"] = number(report.area_spread_after);
   r["trimmed_vertices"] = report.trimmed_vertices;
   r["trim_mask_bytes"] = report.trim_mask_bytes;
   r["level_trials"] = report.level_trials;
@@ -799,12 +806,13 @@ Cost: O(resolution^2 + count log count).)");
         "bytes"_a = py::none(), "max_error"_a = py::none(), "color"_a = true, "joint_color"_a = false, "color_weight"_a = 0.1,
         "color_share"_a = py::none(), "color_importance"_a = 0.01, "color_level_offset"_a = 0, "refs"_a = 100,
         "level_offset"_a = py::none(), "trim_holes"_a = true, "allow_folds"_a = false, "frames"_a = "auto",
-        "sphere"_a = py::none(), "threads"_a = py::none(),
-        R"(compress(surfels=None, *, positions=None, normals=None, colors=None, radii=None, bpp=None, bytes=None, max_error=None, color=True, joint_color=False, color_weight=0.1, color_share=None, color_importance=0.01, color_level_offset=0, refs=100, level_offset=None, trim_holes=True, allow_folds=False, frames="auto", sphere=None, threads=None) -> (bytes, dict)
+        "area_warp"_a = 0.2, "sphere"_a = py::none(), "threads"_a = py::none(),
+        R"(compress(surfels=None, *, positions=None, normals=None, colors=None, radii=None, bpp=None, bytes=None, max_error=None, color=True, joint_color=False, color_weight=0.1, color_share=None, color_importance=0.01, color_level_offset=0, refs=100, level_offset=None, trim_holes=True, allow_folds=False, frames="auto", area_warp=0.2, sphere=None, threads=None) -> (bytes, dict)
 
 Compresses one connected genus-0 surface to a .sfw stream, byte for byte what `surfelwave compress`
 writes for the same surfels and options (the CLI flag of each option: --bpp, --bytes, --max-error,
---no-color, --color-weight, --refs, --level-offset, --no-trim, --allow-folds, --local-frames/--xyz-details).
+--no-color, --color-weight, --refs, --level-offset, --no-trim, --allow-folds, --local-frames/--xyz-details,
+--area-warp).
 The surfels come as a dict or as positions=, normals=, ... arrays; missing normals and radii are estimated.
 Rate, at most one of: bpp (bits per input surfel, header included: a file of floor(bpp * N / 8) bytes),
 bytes (a file of at most this many bytes), max_error (the smallest file whose decoded E_RMS, d_bb units,
@@ -816,7 +824,7 @@ sphere: an (N, 3) map from map_to_sphere to reuse.
 Every prefix of the stream decodes (decompress(max_bytes=...)).
 The report has the keys of `compress --json` (surfels_in, level, level_trials, grid_vertices, channels, bytes,
 header_bytes, bits_per_surfel, planes, mapping_error_rms, folded_fraction, resample_fallback,
-local_frames, flipped_grid_fraction, trimmed_vertices, trim_mask_bytes, split_color (with it
+local_frames, flipped_grid_fraction, area_warp_steps, area_warp_used, area_spread_before, area_spread_after, trimmed_vertices, trim_mask_bytes, split_color (with it
 color_share, color_level, geometry_stream_bytes, color_stream_bytes, split_trials), stages {stage: ms},
 map_steps {step: ms} (when the map was made here), ms; with
 max_error also e_rms_dbb, max_error_met, rate_search_steps); not peak_rss_mb.

@@ -16,6 +16,7 @@
 #include "coding/stream_interleave.h"
 #include "coding/trim_mask.h"
 #include "coding/zerotree.h"
+#include "sphere/area_warp.h"
 #include "sphere/color_transfer.h"
 #include "sphere/icosphere.h"
 #include "sphere/resample.h"
@@ -273,7 +274,8 @@ std::size_t byteLimit(const CompressOptions& options, std::size_t surfels) {
 struct Prepared {
   SurfelSet work;
   Eigen::Vector3d lo, hi;
-  SphereMap map;
+  SphereMap map;                          // the map the file is coded on
+  std::vector<Eigen::Vector3d> unwarped;  // when map is area-warped: the map before the warp
 };
 
 // The file on the level-`level` grid: every stage from the resampling on. `r` keeps what the
@@ -429,7 +431,9 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
   // given the geometry stream coded for that size. The colour signal lives on a grid
   // color_level_offset levels finer (the decoder subdivides the geometry to it) and is sampled
   // from the input at the positions the decoder gets from the geometry bytes the file will hold.
-  const int color_level = std::min(level + std::max(options.color_level_offset, 0), kMaxLevel);
+  // It is never coarser than the first level with more vertices than surfels: the level search
+  // weighs the geometry alone, and a grid with fewer vertices than surfels drops colour detail.
+  const int color_level = std::min(std::max(level + std::max(options.color_level_offset, 0), gridLevelFor(n, 0)), kMaxLevel);
   const std::shared_ptr<const SphericalWavelet> color_wavelet = SphericalWavelet::get(color_level);
   const std::size_t color_vertices = Icosphere::vertexCount(color_level);
   CoefficientTree color_tree;
@@ -665,7 +669,7 @@ struct LevelChoice {
   std::vector<uint8_t> file;  // empty: code the file at `level`
   CompressReport report;
 };
-Result<LevelChoice> chooseLevel(const Prepared& prepared, const CompressOptions& options, std::size_t limit,
+Result<LevelChoice> chooseLevel(Prepared& prepared, const CompressOptions& options, std::size_t limit,
                                 CompressReport& r) {
   const SurfelSet& work = prepared.work;
   const std::size_t n = work.size();
@@ -710,6 +714,17 @@ Result<LevelChoice> chooseLevel(const Prepared& prepared, const CompressOptions&
     return Status();
   };
   if (Status s = trial(base); !s.ok()) return s;
+  if (!prepared.unwarped.empty()) {
+    // The area warp against the map as it is, on the J grid; the rest of the search keeps the winner.
+    const double warped_score = best_score;
+    std::swap(prepared.map.sphere, prepared.unwarped);
+    r.area_warp_used = false;
+    if (Status s = trial(base); !s.ok()) return s;
+    if (!(best_score < warped_score)) {
+      std::swap(prepared.map.sphere, prepared.unwarped);
+      r.area_warp_used = true;
+    }
+  }
   if (base > 1) {
     if (Status s = trial(base - 1); !s.ok()) return s;
   }
@@ -767,8 +782,23 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
     map->sphere = options.sphere;
     for (Eigen::Vector3d& u : map->sphere) u.normalize();
   }
+  std::vector<Eigen::Vector3d> unwarped;
+  if (options.area_warp > 0.0) {
+    clock.begin("area warp", 0.2);
+    std::vector<double> area(n);
+    for (std::size_t i = 0; i < n; ++i) area[i] = work.radius[i] * work.radius[i];
+    AreaWarpOptions warp;
+    warp.length = options.area_warp;
+    AreaWarpReport warp_report;
+    unwarped = map->sphere;
+    warpToEvenArea(area, map->sphere, warp, &warp_report);
+    r.area_warp_used = true;
+    r.area_warp_steps = warp_report.steps;
+    r.area_spread_before = warp_report.density_spread_before;
+    r.area_spread_after = warp_report.density_spread_after;
+  }
 
-  Prepared prepared{std::move(work), lo, hi, std::move(*map)};
+  Prepared prepared{std::move(work), lo, hi, std::move(*map), std::move(unwarped)};
   const std::size_t limit = byteLimit(options, n);
   int level = gridLevelFor(n, options.level_offset.value_or(0));
   if (!options.level_offset && limit > 0 && !(options.max_error > 0.0) && n <= kMaxSearchSurfels &&
@@ -789,6 +819,7 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
       return std::move(choice->file);
     }
   }
+  prepared.unwarped = {};
   Result<std::vector<uint8_t>> file = encodeOnGrid(prepared, level, options, r, clock);
   if (!file.ok()) return file.status();
   clock.finish();

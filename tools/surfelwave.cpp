@@ -419,6 +419,7 @@ struct CompressArgs {
   bool no_trim = false;
   bool allow_folds = false;
   bool xyz_details = false, local_frames = false;
+  double area_warp = 0.2;
   std::string sphere;  // a `map` output whose u_x u_y u_z are used instead of mapping again
   bool json = false;
 };
@@ -467,6 +468,7 @@ sw::Result<std::vector<uint8_t>> compressToFile(const CompressArgs& a, const sw:
   options.mapping.references = a.refs;
   options.trim_holes = !a.no_trim;
   options.allow_folds = a.allow_folds;
+  options.area_warp = a.area_warp;
   options.frames = a.xyz_details     ? sw::DetailFrames::kXyz
                    : a.local_frames ? sw::DetailFrames::kLocal
                                     : sw::DetailFrames::kAuto;
@@ -514,6 +516,10 @@ int runCompress(const CompressArgs& a) {
         .add("resample_fallback", report.resample_fallback)
         .add("local_frames", report.local_frames)
         .add("flipped_grid_fraction", report.flipped_grid_fraction)
+        .add("area_warp_steps", report.area_warp_steps)
+        .add("area_warp_used", report.area_warp_used)
+        .add("area_spread_before", report.area_spread_before)
+        .add("area_spread_after", report.area_spread_after)
         .add("trimmed_vertices", report.trimmed_vertices)
         .add("trim_mask_bytes", report.trim_mask_bytes)
         .add("split_color", report.split_color);
@@ -725,12 +731,12 @@ sw::Result<std::vector<std::filesystem::path>> listBatchInputs(const std::string
 
 // The codec flags a manifest's results depend on: a later run resumes only with the same ones.
 std::string batchOptionsKey(const CompressArgs& a) {
-  char key[320];
+  char key[384];
   std::snprintf(key, sizeof key,
                 "bpp=%.15g bytes=%zu refs=%zu color_weight=%.15g color=%d joint_color=%d color_share=%.15g "
-                "color_importance=%.15g color_level_offset=%d level_offset=%s trim=%d allow_folds=%d",
+                "color_importance=%.15g color_level_offset=%d level_offset=%s trim=%d allow_folds=%d area_warp=%.15g",
                 a.bpp, a.bytes, a.refs, a.color_weight, !a.no_color, a.joint_color, a.color_share, a.color_importance,
-                a.color_level_offset, a.level_offset.c_str(), !a.no_trim, a.allow_folds);
+                a.color_level_offset, a.level_offset.c_str(), !a.no_trim, a.allow_folds, a.area_warp);
   return key;
 }
 
@@ -1043,6 +1049,12 @@ std::pair<CLI::Option*, CLI::Option*> addCodecFlags(CLI::App* command, CompressA
   command->add_flag("--allow-folds", args.allow_folds,
                     "Code a surface that is not genus 0 (or whose map stays folded) anyway");
   command->add_flag("--no-trim", args.no_trim, "Keep the grid over the input's holes (no hole mask)");
+  command
+      ->add_option("--area-warp", args.area_warp,
+                   "Warp the map before resampling so that the surface area per sphere area evens out over up to "
+                   "this many radians: the parts the map crushed get more of the grid (0: the map as it is)")
+      ->default_val(0.2)
+      ->check(CLI::Range(0.0, 1.0));
   CLI::Option* xyz = command->add_flag("--xyz-details", args.xyz_details,
                                        "Code geometry details in x, y, z (the paper); default: whichever of that and "
                                        "local frames decodes closer");

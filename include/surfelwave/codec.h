@@ -76,6 +76,12 @@ struct CompressOptions {
   // A map computed before (e.g. by `surfelwave map`): one unit vector per surfel. Empty: compress
   // maps the surfels itself with `mapping`. The same map gives the same stream.
   SpherePoints sphere;
+  // The density-equalising warp applied to the map before resampling (src/sphere/area_warp.h):
+  // it gives the parts the map crushed more of the grid, evening out the surface area per sphere
+  // area over distances up to this many radians. 0: the map as it is. Where the grid level is
+  // searched (level_offset unset), the J grid is coded with and without the warp and the better
+  // kept (one trial more); elsewhere the warped map is used.
+  double area_warp = 0.2;
   ProgressCallback progress;
 };
 
@@ -88,6 +94,11 @@ struct CompressReport {
   std::size_t resample_fallback = 0;  // grid vertices outside every Shepard radius
   bool local_frames = false;          // the geometry details were coded in local frames
   double flipped_grid_fraction = 0.0; // grid triangles facing against the surface when pulled back
+  int area_warp_steps = 0;             // steps the warp took (0: no warp)
+  bool area_warp_used = false;         // the file is coded on the warped map (the level search
+                                       // codes the J grid with and without it and keeps the better)
+  double area_spread_before = 0.0;     // log10 of the p90 / p10 of surface area per sphere area,
+  double area_spread_after = 0.0;      // before and after the warp
   std::size_t trimmed_vertices = 0;   // grid vertices the decoder drops (holes of the input)
   std::size_t trim_mask_bytes = 0;    // their mask, at the start of the stream
   std::size_t header_bytes = 0;

@@ -143,6 +143,39 @@ TEST(Codec, SameBytesWithOneAndTwoThreads) {
   EXPECT_EQ(one, two);
 }
 
+// The area warp (off by default) on a closed surface: it runs its steps, evens the density out,
+// changes the stream, decodes to the whole grid, and gives the same bytes with one thread and with
+// two. It is not free: this blob's map crushes nothing, and the warp raised the RMS distance from
+// the input to the decoded surface from 7.6e-4 to 1.2e-3 (the bound below is 2×).
+TEST(Codec, AreaWarpEvensTheMapAndKeepsTheStreamDeterministic) {
+  CompressOptions options;
+  options.bytes = 1500;
+  options.level_offset = 0;
+  options.color = false;
+  options.area_warp = 0.1;
+  const SurfelSet input = blob();
+  const int threads = omp_get_max_threads();
+  CompressReport report;
+  omp_set_num_threads(1);
+  Result<std::vector<uint8_t>> one = compress(input, options, &report);
+  omp_set_num_threads(2);
+  Result<std::vector<uint8_t>> two = compress(input, options);
+  omp_set_num_threads(threads);
+  ASSERT_TRUE(one.ok() && two.ok());
+  EXPECT_EQ(*one, *two);
+  EXPECT_GT(report.area_warp_steps, 0);
+  EXPECT_LT(report.area_spread_after, report.area_spread_before);
+  options.area_warp = 0.0;
+  CompressReport plain_report;
+  Result<std::vector<uint8_t>> plain = compress(input, options, &plain_report);
+  ASSERT_TRUE(plain.ok());
+  EXPECT_EQ(plain_report.area_warp_steps, 0);
+  EXPECT_NE(*plain, *one);
+  const DecodedSurface warped = decoded(*one);
+  EXPECT_EQ(warped.surfels.size(), 10242u);
+  EXPECT_LT(directedRms(input, warped.surfels), 2.0 * directedRms(input, decoded(*plain).surfels));
+}
+
 TEST(Codec, GeometryOnlyAndRefinedOutput) {
   const std::vector<uint8_t> file = compressed(500, /*color=*/false);
   DecompressOptions options;
@@ -195,6 +228,7 @@ TEST(Codec, AHoleIsTrimmedByTheMaskAndAClosedSurfaceSendsNone) {
   CompressOptions options;
   options.bytes = 3000;
   options.level_offset = 0;  // both files on one grid
+  options.area_warp = 0.0;  // the warp moves the hole's edge on the sphere; this test is about the mask
   CompressReport with, without;
   Result<std::vector<uint8_t>> trimmed = compress(open, options, &with);
   ASSERT_TRUE(trimmed.ok()) << trimmed.status().toString();
@@ -243,6 +277,7 @@ TEST(Codec, TheAutomaticLevelKeepsTheBestOfItsCandidates) {
     CompressOptions options;
     options.bytes = bytes;
     options.color = false;
+    options.area_warp = 0.0;  // the warp's own trial: AutomaticLevelWeighsTheAreaWarpOnTheBaseGrid
     CompressReport report;
     Result<std::vector<uint8_t>> automatic = compress(blob(), options, &report);
     ASSERT_TRUE(automatic.ok()) << automatic.status().toString();
@@ -265,6 +300,35 @@ TEST(Codec, TheAutomaticLevelKeepsTheBestOfItsCandidates) {
   }
 }
 
+// With the area warp on (the default), the search codes the J grid on the warped map and on the
+// map as it is, keeps the better and goes on with it: the file scores no worse than either J file.
+TEST(Codec, AutomaticLevelWeighsTheAreaWarpOnTheBaseGrid) {
+  for (std::size_t bytes : {400, 2400}) {
+    CompressOptions options;
+    options.bytes = bytes;
+    options.color = false;
+    CompressReport report;
+    Result<std::vector<uint8_t>> automatic = compress(blob(), options, &report);
+    ASSERT_TRUE(automatic.ok()) << automatic.status().toString();
+    EXPECT_EQ(report.level_trials, 3) << bytes;
+    EXPECT_GT(report.area_warp_steps, 0);
+    options.level_offset = 0;
+    CompressReport warped_report, plain_report;
+    Result<std::vector<uint8_t>> warped = compress(blob(), options, &warped_report);
+    options.area_warp = 0.0;
+    Result<std::vector<uint8_t>> plain = compress(blob(), options, &plain_report);
+    ASSERT_TRUE(warped.ok() && plain.ok());
+    EXPECT_TRUE(warped_report.area_warp_used);
+    EXPECT_FALSE(plain_report.area_warp_used);
+    const double warped_score = levelScore(blob(), *warped), plain_score = levelScore(blob(), *plain);
+    EXPECT_LE(levelScore(blob(), *automatic), std::min(warped_score, plain_score)) << bytes;
+    if (report.level == warped_report.level) {
+      EXPECT_EQ(*automatic, report.area_warp_used ? *warped : *plain) << bytes;
+    }
+    EXPECT_EQ(report.area_warp_used, warped_score <= plain_score) << bytes;
+  }
+}
+
 // 2000 surfels: J = 4 and J + 1 (10242 vertices) is within 8 per surfel. J + 1 is tried only when
 // J beat J − 1; the file is the best of the levels tried. (On this smooth blob J beats J − 1 at
 // both rates, so the branch where the coarser grid wins is not exercised here.)
@@ -277,6 +341,7 @@ TEST(Codec, TheFinerLevelIsTriedOnlyWhenTheBaseBeatsTheCoarser) {
     CompressOptions options;
     options.bytes = bytes;
     options.color = false;
+    options.area_warp = 0.0;
     CompressReport report;
     Result<std::vector<uint8_t>> automatic = compress(*input, options, &report);
     ASSERT_TRUE(automatic.ok()) << automatic.status().toString();

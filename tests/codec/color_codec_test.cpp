@@ -62,8 +62,12 @@ TEST(ColorCodec, ByDefaultColourHasItsOwnStreamAndTheBudgetIsExact) {
   EXPECT_EQ(color.size(), report.color_stream_bytes);
   const SurfelSet out = decodeOrFail(file);
   ASSERT_TRUE(out.hasColors());
-  EXPECT_EQ(report.level_trials, 2);  // the grid level is chosen on the geometry: J = 5 or J − 1
-  EXPECT_EQ(out.size(), Icosphere::vertexCount(report.level));
+  // The grid level is chosen on the geometry: J = 5 with and without the area warp, then J − 1.
+  EXPECT_EQ(report.level_trials, 3);
+  // Colour is never sampled on a grid coarser than J = 5 (the first with more vertices than the
+  // blob's 3000 surfels), and the decoder puts out one surfel per colour grid vertex.
+  EXPECT_EQ(report.color_level, std::max(report.level, 5));
+  EXPECT_EQ(out.size(), Icosphere::vertexCount(report.color_level));
 }
 
 TEST(ColorCodec, TheAutomaticSplitIsNoWorseThanTheFixedShares) {
