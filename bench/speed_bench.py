@@ -42,7 +42,7 @@ def main():
             run([sw, 'surfelize', os.path.join(DATA, 'armadillo', 'armadillo-libigl.obj'), path, '--count', str(size),
                  '--seed', '1'], a.timeout)
         inputs.append((f'armadillo {size // 1000}k', path))
-    print('| input | surfels | compress ms | (map / level search / resample / transform / code) | peak MB | decompress ms '
+    print('| input | surfels | compress ms | (map / area warp / level search / resample / transform / code) | peak MB | decompress ms '
           '| peak MB |')
     print('|---|---|---|---|---|---|---|')
     for name, path in inputs:
@@ -54,7 +54,7 @@ def main():
             print(f'| {name} | | failed: {str(e)[:120]} | | | | |')
             continue
         st = c['stages']
-        stages = ' / '.join(f'{st.get(k, 0):.0f}' for k in ('map', 'level search', 'resample', 'transform', 'code'))
+        stages = ' / '.join(f'{st.get(k, 0):.0f}' for k in ('map', 'area warp', 'level search', 'resample', 'transform', 'code'))
         print(f"| {name} | {c['surfels_in']} | {c['ms']:.0f} | {stages} | {c['peak_rss_mb']:.0f} | {d['ms']:.0f} | "
               f"{d['peak_rss_mb']:.0f} |", flush=True)
 
