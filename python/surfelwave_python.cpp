@@ -395,7 +395,7 @@ py::dict pyGenerate(const std::string& shape, std::size_t count, uint64_t seed, 
 py::tuple pyCompress(py::object surfels, py::object positions, py::object normals, py::object colors, py::object radii,
                      std::optional<double> bpp, std::optional<std::size_t> bytes, std::optional<double> max_error,
                      bool color, bool joint_color, double color_weight, std::optional<double> color_share,
-                     double color_importance, int color_level_offset, std::size_t refs, std::optional<int> level_offset, bool trim_holes,
+                     double color_importance, std::optional<int> color_level_offset, std::size_t refs, std::optional<int> level_offset, bool trim_holes,
                      bool allow_folds, const std::string& frames, double area_warp, py::object sphere,
                      std::optional<int> threads) {
   checkThreads(threads);
@@ -422,7 +422,8 @@ py::tuple pyCompress(py::object surfels, py::object positions, py::object normal
   if (!(color_weight > 0.0)) throw py::value_error("color_weight: must be positive");
   if (color_share && !(*color_share >= 0.0 && *color_share < 1.0)) throw py::value_error("color_share: must be in [0, 1)");
   if (!(color_importance >= 0.0)) throw py::value_error("color_importance: must not be negative");
-  if (color_level_offset < 0 || color_level_offset > 2) throw py::value_error("color_level_offset: must be 0, 1 or 2");
+  if (color_level_offset && (*color_level_offset < 0 || *color_level_offset > 2))
+    throw py::value_error("color_level_offset: must be 0, 1, 2 or None (automatic)");
   if (refs < 3) throw py::value_error("refs: must be at least 3");
   options.bits_per_surfel = bpp.value_or(0.0);
   options.bytes = bytes.value_or(0);
@@ -471,6 +472,8 @@ py::tuple pyCompress(py::object surfels, py::object positions, py::object normal
   r["area_spread_after"] = number(report.area_spread_after);
   r["trimmed_vertices"] = report.trimmed_vertices;
   r["trim_mask_bytes"] = report.trim_mask_bytes;
+  r["snapped_vertices"] = report.snapped_vertices;
+  r["snap_mask_bytes"] = report.snap_mask_bytes;
   r["level_trials"] = report.level_trials;
   r["split_color"] = report.split_color;
   if (report.split_color) {
@@ -804,10 +807,10 @@ Cost: O(resolution^2 + count log count).)");
   m.def("compress", &pyCompress, "surfels"_a = py::none(), py::kw_only(), "positions"_a = py::none(),
         "normals"_a = py::none(), "colors"_a = py::none(), "radii"_a = py::none(), "bpp"_a = py::none(),
         "bytes"_a = py::none(), "max_error"_a = py::none(), "color"_a = true, "joint_color"_a = false, "color_weight"_a = 0.1,
-        "color_share"_a = py::none(), "color_importance"_a = 0.01, "color_level_offset"_a = 0, "refs"_a = 100,
+        "color_share"_a = py::none(), "color_importance"_a = 0.01, "color_level_offset"_a = py::none(), "refs"_a = 100,
         "level_offset"_a = py::none(), "trim_holes"_a = true, "allow_folds"_a = false, "frames"_a = "auto",
         "area_warp"_a = 0.2, "sphere"_a = py::none(), "threads"_a = py::none(),
-        R"(compress(surfels=None, *, positions=None, normals=None, colors=None, radii=None, bpp=None, bytes=None, max_error=None, color=True, joint_color=False, color_weight=0.1, color_share=None, color_importance=0.01, color_level_offset=0, refs=100, level_offset=None, trim_holes=True, allow_folds=False, frames="auto", area_warp=0.2, sphere=None, threads=None) -> (bytes, dict)
+        R"(compress(surfels=None, *, positions=None, normals=None, colors=None, radii=None, bpp=None, bytes=None, max_error=None, color=True, joint_color=False, color_weight=0.1, color_share=None, color_importance=0.01, color_level_offset=None, refs=100, level_offset=None, trim_holes=True, allow_folds=False, frames="auto", area_warp=0.2, sphere=None, threads=None) -> (bytes, dict)
 
 Compresses one connected genus-0 surface to a .sfw stream, byte for byte what `surfelwave compress`
 writes for the same surfels and options (the CLI flag of each option: --bpp, --bytes, --max-error,
@@ -824,7 +827,7 @@ sphere: an (N, 3) map from map_to_sphere to reuse.
 Every prefix of the stream decodes (decompress(max_bytes=...)).
 The report has the keys of `compress --json` (surfels_in, level, level_trials, grid_vertices, channels, bytes,
 header_bytes, bits_per_surfel, planes, mapping_error_rms, folded_fraction, resample_fallback,
-local_frames, flipped_grid_fraction, area_warp_steps, area_warp_used, area_spread_before, area_spread_after, trimmed_vertices, trim_mask_bytes, split_color (with it
+local_frames, flipped_grid_fraction, area_warp_steps, area_warp_used, area_spread_before, area_spread_after, trimmed_vertices, trim_mask_bytes, snapped_vertices, snap_mask_bytes, split_color (with it
 color_share, color_level, geometry_stream_bytes, color_stream_bytes, split_trials), stages {stage: ms},
 map_steps {step: ms} (when the map was made here), ms; with
 max_error also e_rms_dbb, max_error_met, rate_search_steps); not peak_rss_mb.

@@ -63,15 +63,21 @@ void quantiseKlt(const Klt& klt, ContainerHeader& header) {
 
 // Interpolating butterfly subdivision from level `from` to the sphere's level (the predict step of
 // the inverse transform with zero details and no update, so the coded vertices keep their values).
-void butterflyRefine(const Icosphere& sphere, int from, Eigen::MatrixXd& signal) {
+// A new vertex flagged in `snapped` (indexed by vertex, any length) takes the value of its edge's
+// end v0 instead: the encoder flags those the butterfly would put far off the surface.
+void butterflyRefine(const Icosphere& sphere, int from, Eigen::MatrixXd& signal, const std::vector<uint8_t>& snapped = {}) {
   for (int j = from; j < sphere.level(); ++j) {
     const std::span<const OddVertexStencil> stencils = sphere.stencils(j);
     const Eigen::Index first = Eigen::Index(Icosphere::vertexCount(j));
 #pragma omp parallel for schedule(static)
     for (std::ptrdiff_t k = 0; k < std::ptrdiff_t(stencils.size()); ++k) {
       const OddVertexStencil& s = stencils[std::size_t(k)];
-      signal.row(first + k) = 0.5 * (signal.row(s.v0) + signal.row(s.v1)) + 0.125 * (signal.row(s.f0) + signal.row(s.f1)) -
-                              0.0625 * (signal.row(s.w[0]) + signal.row(s.w[1]) + signal.row(s.w[2]) + signal.row(s.w[3]));
+      const std::size_t v = std::size_t(first + k);
+      if (v < snapped.size() && snapped[v])
+        signal.row(first + k) = signal.row(s.v0);
+      else
+        signal.row(first + k) = 0.5 * (signal.row(s.v0) + signal.row(s.v1)) + 0.125 * (signal.row(s.f0) + signal.row(s.f1)) -
+                                0.0625 * (signal.row(s.w[0]) + signal.row(s.w[1]) + signal.row(s.w[2]) + signal.row(s.w[3]));
     }
   }
 }
@@ -90,6 +96,25 @@ std::vector<uint8_t> farFromSurfels(const SurfelSet& surfels, const PointKdTree&
     far[v] = d2 > kGrossFactor * kGrossFactor * reach * reach ? 2 : d2 > reach * reach ? 1 : 0;
   }
   return far;
+}
+
+// off[v]: `positions[v]` lies farther than factor × the nearest surfel's radius from every surfel,
+// or farther than kSnapPlaneFactor × that radius from the nearest surfel's tangent plane (what
+// D2 measures).
+constexpr double kSnapPlaneFactor = 0.5;
+std::vector<uint8_t> offSurface(const SurfelSet& surfels, const PointKdTree& tree,
+                                const std::vector<Eigen::Vector3d>& positions, double factor) {
+  std::vector<uint8_t> off(positions.size());
+#pragma omp parallel for schedule(static)
+  for (std::size_t v = 0; v < positions.size(); ++v) {
+    uint32_t nearest = 0;
+    double d2 = 0.0;
+    tree.knn(positions[v], 1, &nearest, &d2);
+    const double r = surfels.radius[nearest];
+    off[v] = d2 > factor * factor * r * r ||
+             std::abs(surfels.normal[nearest].dot(positions[v] - surfels.position[nearest])) > kSnapPlaneFactor * r;
+  }
+  return off;
 }
 
 // The trim flags of the mask-level vertices: a region is trimmed when most of its vertices are
@@ -236,7 +261,8 @@ void weightCoefficients(const SphericalWavelet& wavelet, bool local_frames, bool
 // The decoder's synthesis of decoded coefficients of a level-`coded_level` grid: unweighting, local
 // frames, the inverse wavelet transform, to the signal at `level` (partial synthesis below the
 // coded level, butterfly subdivision above it).
-Eigen::MatrixXd synthesise(Eigen::MatrixXd coded, int coded_level, int level, bool local_frames) {
+Eigen::MatrixXd synthesise(Eigen::MatrixXd coded, int coded_level, int level, bool local_frames,
+                           const std::vector<uint8_t>& snapped = {}) {
   const std::shared_ptr<const SphericalWavelet> wavelet = SphericalWavelet::get(coded_level);
   weightCoefficients(*wavelet, local_frames, false, coded);
   if (local_frames) geometryFromLocalFrames(*wavelet, coded);
@@ -248,7 +274,7 @@ Eigen::MatrixXd synthesise(Eigen::MatrixXd coded, int coded_level, int level, bo
   wavelet->inverse(coded);
   Eigen::MatrixXd signal = Eigen::MatrixXd::Zero(Eigen::Index(Icosphere::vertexCount(level)), coded.cols());
   signal.topRows(coded.rows()) = coded;
-  butterflyRefine(*Icosphere::get(level), coded_level, signal);
+  butterflyRefine(*Icosphere::get(level), coded_level, signal, snapped);
   return signal;
 }
 
@@ -337,7 +363,7 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
   }
   r.header_bytes = containerHeaderSize(r.channels, split);
   const std::size_t coded_header_bytes = containerHeaderSize(channels);  // of a file of the coded channels alone
-  std::vector<uint8_t> trim_block;  // the mask's size (LEB128), its level, then the mask
+  std::vector<uint8_t> mask_blocks;  // each mask's size (LEB128), its level, the mask: the hole mask, the snap mask
   std::vector<uint8_t> kept;        // per grid vertex; empty: all kept
   std::vector<uint8_t> trimmed_regions;  // the mask: per vertex of level trim_level
   int trim_level = 0;
@@ -353,16 +379,78 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
       const std::vector<uint8_t> mask = encodeTrimMask(trimmed, *grid, mask_level);
       if (limit > 0 && mask.size() * std::size_t(share) > budget) continue;
       for (std::size_t rest = mask.size();; rest >>= 7) {
-        trim_block.push_back(uint8_t((rest & 0x7F) | (rest > 0x7F ? 0x80 : 0)));
+        mask_blocks.push_back(uint8_t((rest & 0x7F) | (rest > 0x7F ? 0x80 : 0)));
         if (rest <= 0x7F) break;
       }
-      trim_block.push_back(uint8_t(mask_level));
-      trim_block.insert(trim_block.end(), mask.begin(), mask.end());
+      mask_blocks.push_back(uint8_t(mask_level));
+      mask_blocks.insert(mask_blocks.end(), mask.begin(), mask.end());
       kept = keptVertices(*grid, mask_level, trimmed);
       trimmed_regions = trimmed;
       trim_level = mask_level;
       r.trimmed_vertices = std::size_t(std::count(kept.begin(), kept.end(), 0));
       break;
+    }
+  }
+
+  // Split colour lives on a grid color_level_offset levels finer (the decoder subdivides the
+  // geometry to it), never coarser than the first level with more vertices than surfels: the
+  // level search weighs the geometry alone, and a grid with fewer vertices than surfels drops
+  // colour detail.
+  const int color_level =
+      split ? std::min(std::max(level + std::clamp(options.color_level_offset.value_or(0), 0, 2), gridLevelFor(n, 0)), kMaxLevel) : level;
+  const std::size_t color_vertices = Icosphere::vertexCount(color_level);
+  std::vector<uint8_t> color_kept;  // empty: all kept
+  if (split && !kept.empty())
+    color_kept = color_level == level ? kept : keptVertices(*Icosphere::get(color_level), trim_level, trimmed_regions);
+  // The snap mask (a departure from the paper). Where the map crushed a part of the surface, grid
+  // edges span it, and the butterfly puts their new vertices far off the surface. Refining the
+  // resampled geometry to the colour level, the encoder flags every new vertex farther than
+  // trim_factor × the nearest surfel's radius from all surfels; the decoder gives a flagged
+  // vertex the value of its edge's end v0.
+  Eigen::MatrixXd refined;  // the resampled geometry refined (and snapped) to the colour level
+  if (color_level > level) {
+    refined = Eigen::MatrixXd::Zero(Eigen::Index(color_vertices), 3);
+    refined.topRows(signal->rows()) = signal->leftCols(3);
+    std::vector<uint8_t> snapped(color_vertices, 0);
+    for (int j = level; j < color_level; ++j) {
+      const std::shared_ptr<const Icosphere> finer = Icosphere::get(j + 1);
+      butterflyRefine(*finer, j, refined);
+      const std::size_t first = Icosphere::vertexCount(j);
+      std::vector<Eigen::Vector3d> positions(Icosphere::vertexCount(j + 1) - first);
+      for (std::size_t k = 0; k < positions.size(); ++k)
+        positions[k] = center + double(header.scale) * refined.row(Eigen::Index(first + k)).transpose();
+      const std::vector<uint8_t> far = offSurface(work, surfel_tree, positions, options.trim_factor);
+      const std::span<const OddVertexStencil> stencils = finer->stencils(j);
+      for (std::size_t k = 0; k < far.size(); ++k) {
+        const OddVertexStencil& s = stencils[k];
+        // Next to a hole the stencil reaches trimmed vertices, whose values are far off the
+        // surface and, decoded, far from the encoder's: those new vertices are snapped too.
+        const bool kept_end = color_kept.empty() || (color_kept[first + k] && color_kept[std::size_t(s.v0)]);
+        const bool near_hole =
+            !color_kept.empty() && !(color_kept[std::size_t(s.v1)] && color_kept[std::size_t(s.f0)] && color_kept[std::size_t(s.f1)] &&
+                                     color_kept[std::size_t(s.w[0])] && color_kept[std::size_t(s.w[1])] &&
+                                     color_kept[std::size_t(s.w[2])] && color_kept[std::size_t(s.w[3])]);
+        if (kept_end && (far[k] || near_hole)) {
+          snapped[first + k] = 1;
+          refined.row(Eigen::Index(first + k)) = refined.row(s.v0);
+        }
+      }
+    }
+    const std::size_t count = std::size_t(std::count(snapped.begin(), snapped.end(), 1));
+    const std::vector<uint8_t> mask =
+        count > 0 ? encodeTrimMask(snapped, *Icosphere::get(color_level), color_level) : std::vector<uint8_t>{};
+    // At most an eighth of the budget: else the refinement is left as it is.
+    const std::size_t budget = limit > r.header_bytes + mask_blocks.size() ? limit - r.header_bytes - mask_blocks.size() : 0;
+    if (count > 0 && (limit == 0 || 8 * mask.size() <= budget)) {
+      r.snapped_vertices = count;
+      const std::size_t before = mask_blocks.size();
+      for (std::size_t rest = mask.size();; rest >>= 7) {
+        mask_blocks.push_back(uint8_t((rest & 0x7F) | (rest > 0x7F ? 0x80 : 0)));
+        if (rest <= 0x7F) break;
+      }
+      mask_blocks.push_back(uint8_t(color_level));
+      mask_blocks.insert(mask_blocks.end(), mask.begin(), mask.end());
+      r.snap_mask_bytes = mask_blocks.size() - before;
     }
   }
 
@@ -399,15 +487,16 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
   transform(options.frames != DetailFrames::kXyz);
 
   clock.begin("code", 0.9);
-  if (limit > 0 && limit <= r.header_bytes + trim_block.size() + 2 * kZerotreeHeaderBytes)
+  if (limit > 0 && limit <= r.header_bytes + mask_blocks.size() + 2 * kZerotreeHeaderBytes)
     return Status(ErrorCode::kInvalidArgument, "compress: a budget of " + std::to_string(limit) +
                                                    " bytes does not hold the " + std::to_string(r.header_bytes) +
                                                    "-byte header and the streams' first bytes");
-  if (!trim_block.empty()) header.flags |= kFlagTrimMask;
-  r.trim_mask_bytes = trim_block.size();
+  r.trim_mask_bytes = mask_blocks.size() - r.snap_mask_bytes;
+  if (r.trim_mask_bytes > 0) header.flags |= kFlagTrimMask;
+  if (r.snap_mask_bytes > 0) header.flags |= kFlagSnapMask;
   const CoefficientTree tree = buildCoefficientTree(*grid);
-  auto withTrimBlock = [&](const ContainerHeader& h, const std::vector<uint8_t>& coefficient_stream) {
-    std::vector<uint8_t> stream = trim_block;
+  auto withMasks = [&](const ContainerHeader& h, const std::vector<uint8_t>& coefficient_stream) {
+    std::vector<uint8_t> stream = mask_blocks;
     stream.insert(stream.end(), coefficient_stream.begin(), coefficient_stream.end());
     return writeContainer(h, stream.data(), stream.size());
   };
@@ -423,41 +512,32 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
   };
   // A file of the coded channels alone, of at most `bytes` bytes (0: no limit).
   auto codedFile = [&](std::size_t bytes) {
-    const std::size_t overhead = coded_header_bytes + trim_block.size();
-    return withTrimBlock(header, codedStream(bytes > 0 ? std::max(bytes, overhead + 8) - overhead : 0));
+    const std::size_t overhead = coded_header_bytes + mask_blocks.size();
+    return withMasks(header, codedStream(bytes > 0 ? std::max(bytes, overhead + 8) - overhead : 0));
   };
 
   // Split colour: the file of at most `bytes` bytes (0: no limit) with colour share `share`,
-  // given the geometry stream coded for that size. The colour signal lives on a grid
-  // color_level_offset levels finer (the decoder subdivides the geometry to it) and is sampled
-  // from the input at the positions the decoder gets from the geometry bytes the file will hold.
-  // It is never coarser than the first level with more vertices than surfels: the level search
-  // weighs the geometry alone, and a grid with fewer vertices than surfels drops colour detail.
-  const int color_level = std::min(std::max(level + std::max(options.color_level_offset, 0), gridLevelFor(n, 0)), kMaxLevel);
+  // given the geometry stream coded for that size. The colour signal is sampled from the input at
+  // the positions the decoder gets from the geometry bytes the file will hold.
   const std::shared_ptr<const SphericalWavelet> color_wavelet = SphericalWavelet::get(color_level);
-  const std::size_t color_vertices = Icosphere::vertexCount(color_level);
   CoefficientTree color_tree;
-  std::vector<uint8_t> color_kept;  // empty: all kept
   std::vector<Eigen::Vector3d> color_fallback_positions;  // of the resampled geometry, for the trimmed vertices
   if (split) {
     color_tree = color_level == level ? tree : buildCoefficientTree(*Icosphere::get(color_level));
     if (!kept.empty()) {
-      color_kept = color_level == level ? kept : keptVertices(*Icosphere::get(color_level), trim_level, trimmed_regions);
-      Eigen::MatrixXd refined = Eigen::MatrixXd::Zero(Eigen::Index(color_vertices), 3);
-      refined.topRows(signal->rows()) = signal->leftCols(3);
-      butterflyRefine(*Icosphere::get(color_level), level, refined);
       color_fallback_positions.resize(color_vertices);
       for (std::size_t v = 0; v < color_vertices; ++v)
-        color_fallback_positions[v] = center + double(header.scale) * refined.row(Eigen::Index(v)).transpose();
+        color_fallback_positions[v] = color_level == level ? grid_positions[v]
+                                      : center + double(header.scale) * refined.row(Eigen::Index(v)).transpose();
     }
   }
   const double color_precision = (0.25 / 255.0) * std::sqrt(48.0 * M_PI / double(color_vertices));
   auto splitFile = [&](std::size_t bytes, uint16_t share, const std::vector<uint8_t>& geometry) -> Result<std::vector<uint8_t>> {
-    const std::size_t budget = bytes > 0 ? bytes - r.header_bytes - trim_block.size() : 0;
+    const std::size_t budget = bytes > 0 ? bytes - r.header_bytes - mask_blocks.size() : 0;
     const std::size_t geometry_used =
         budget > 0 ? interleavedCounts(budget, share, geometry.size(), budget).geometry : geometry.size();
     const std::vector<uint8_t> geometry_file =
-        withTrimBlock(header, std::vector<uint8_t>(geometry.begin(), geometry.begin() + std::ptrdiff_t(geometry_used)));
+        withMasks(header, std::vector<uint8_t>(geometry.begin(), geometry.begin() + std::ptrdiff_t(geometry_used)));
     DecompressOptions at_color_level;
     at_color_level.level = color_level;
     Result<DecodedSurface> decoded = decompress(geometry_file.data(), geometry_file.size(), at_color_level);
@@ -501,13 +581,13 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
     r.color_share = shareOf(share);
     r.geometry_stream_bytes = counts.geometry;
     r.color_stream_bytes = counts.color;
-    return withTrimBlock(full, interleaved);
+    return withMasks(full, interleaved);
   };
   const uint16_t fixed_share = quantiseShare(options.color_share >= 0.0 ? options.color_share : 0.25);
   // The file of at most `bytes` bytes (0: down to the precision), split with the fixed share.
   auto encodeAt = [&](std::size_t bytes) -> Result<std::vector<uint8_t>> {
     if (!split) return codedFile(bytes);
-    return splitFile(bytes, fixed_share, codedStream(bytes > 0 ? bytes - r.header_bytes - trim_block.size() : 0));
+    return splitFile(bytes, fixed_share, codedStream(bytes > 0 ? bytes - r.header_bytes - mask_blocks.size() : 0));
   };
 
   // Local frames gain where the map is good and lose where a crushed part makes the decoder's
@@ -527,10 +607,10 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
   // The trial size: the rate (for max_error 1 bit per surfel); with split colour, the geometry's
   // part of it at that share.
   auto framesTrial = [&](uint16_t share) {
-    const std::size_t trial = limit > 0 ? limit : std::max(r.header_bytes + trim_block.size() + 64, n / 8);
+    const std::size_t trial = limit > 0 ? limit : std::max(r.header_bytes + mask_blocks.size() + 64, n / 8);
     if (!split) return trial;
-    return coded_header_bytes + trim_block.size() +
-           std::size_t(double(trial - r.header_bytes - trim_block.size()) * (1.0 - shareOf(share)));
+    return coded_header_bytes + mask_blocks.size() +
+           std::size_t(double(trial - r.header_bytes - mask_blocks.size()) * (1.0 - shareOf(share)));
   };
   const bool automatic_split = split && options.color_share < 0.0 && limit > 0 && !(options.max_error > 0.0);
   if (!automatic_split)
@@ -573,7 +653,7 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
     r.e_rms = *full_error;
     r.max_error_met = *full_error <= options.max_error;
     if (r.max_error_met) {
-      std::size_t hi = file.size(), lo = r.header_bytes + trim_block.size() + 2 * kZerotreeHeaderBytes + 8;
+      std::size_t hi = file.size(), lo = r.header_bytes + mask_blocks.size() + 2 * kZerotreeHeaderBytes + 8;
       std::vector<uint8_t> best = std::move(file);
       Candidate kept_report = describe();
       while (hi > lo + std::max<std::size_t>(1, lo / 100)) {
@@ -599,7 +679,7 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
     // The automatic split: a local search on a ladder of shares from the three fixed ones. Each
     // candidate is the file --color-share would give (frames chosen at its geometry's size).
     clock.begin("color split", 0.92);
-    const std::size_t budget = limit - r.header_bytes - trim_block.size();
+    const std::size_t budget = limit - r.header_bytes - mask_blocks.size();
     static constexpr double kLadder[] = {0.02, 0.03, 0.05, 0.07, 0.1, 0.14, 0.18, 0.25, 0.3,
                                          0.35, 0.42, 0.5,  0.6,  0.7, 0.8, 0.9};
     constexpr int kRungs = int(sizeof kLadder / sizeof kLadder[0]);
@@ -822,6 +902,27 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
   prepared.unwarped = {};
   Result<std::vector<uint8_t>> file = encodeOnGrid(prepared, level, options, r, clock);
   if (!file.ok()) return file.status();
+  // The automatic colour level: where the colour stream holds at least a bit per vertex of its
+  // grid, the file is coded again with the colour a level finer, and the lower split distortion
+  // (the automatic split's own measure) is kept.
+  const int finer_offset = r.color_level + 1 - level;
+  if (!options.color_level_offset && r.split_color && r.split_distortion > 0.0 && finer_offset <= 2 &&
+      r.color_level < kMaxLevel && 8 * r.color_stream_bytes >= Icosphere::vertexCount(r.color_level)) {
+    clock.begin("finer colour", 0.95);
+    CompressOptions finer = options;
+    finer.color_level_offset = finer_offset;
+    CompressReport finer_report = r;
+    std::vector<StageTime> finer_stages;
+    StageClock finer_clock(finer_stages, nullptr);
+    Result<std::vector<uint8_t>> finer_file = encodeOnGrid(prepared, level, finer, finer_report, finer_clock);
+    if (!finer_file.ok()) return finer_file.status();
+    r.split_trials = finer_report.split_trials;
+    if (finer_report.split_distortion < r.split_distortion) {
+      finer_report.stages = std::move(r.stages);
+      r = std::move(finer_report);
+      file = std::move(finer_file);
+    }
+  }
   clock.finish();
   if (options.progress) options.progress("done", 1.0);
   return file;
@@ -847,28 +948,40 @@ Result<DecodedSurface> decompress(const uint8_t* data, std::size_t size, const D
   const std::shared_ptr<const Icosphere> coded_grid = Icosphere::get(coded_level);
   const uint8_t* stream = view->stream;
   std::size_t stream_size = view->stream_available;
-  std::vector<uint8_t> trimmed;
-  int mask_level = 0;
-  if (header.flags & kFlagTrimMask) {
+  // The masks at the start of the stream: each its size (LEB128), its level, then its flags.
+  auto readMask = [&](const char* what, bool finer, int& mask_level) -> Result<std::vector<uint8_t>> {
     std::size_t mask_size = 0, used = 0;
     for (int shift = 0;; shift += 7, ++used) {
-      if (used >= stream_size) return Status(ErrorCode::kTruncated, "cut inside the hole mask, before the first coefficient");
-      if (shift > 28) return Status(ErrorCode::kCorruptStream, "hole mask: size field longer than 5 bytes");
+      if (used >= stream_size) return Status(ErrorCode::kTruncated, std::string("cut inside the ") + what + ", before the first coefficient");
+      if (shift > 28) return Status(ErrorCode::kCorruptStream, std::string(what) + ": size field longer than 5 bytes");
       mask_size |= std::size_t(stream[used] & 0x7F) << shift;
       if (!(stream[used] & 0x80)) break;
     }
     used += 2;  // the last size byte and the level
     if (stream_size < used + mask_size)
-      return Status(ErrorCode::kTruncated, "cut inside the hole mask, before the first coefficient");
+      return Status(ErrorCode::kTruncated, std::string("cut inside the ") + what + ", before the first coefficient");
     mask_level = stream[used - 1];
-    if (mask_level > coded_level)
-      return Status(ErrorCode::kCorruptStream, "hole mask level " + std::to_string(mask_level) +
-                                                   " is finer than the grid level " + std::to_string(coded_level));
-    Result<std::vector<uint8_t>> mask = decodeTrimMask(stream + used, mask_size, *coded_grid, mask_level);
-    if (!mask.ok()) return mask.status();
-    trimmed = std::move(*mask);
+    if (finer ? mask_level <= coded_level || mask_level > kMaxLevel : mask_level > coded_level)
+      return Status(ErrorCode::kCorruptStream, std::string(what) + " level " + std::to_string(mask_level) + " is " +
+                                                   (finer ? "not finer than" : "finer than") + " the grid level " +
+                                                   std::to_string(coded_level));
+    Result<std::vector<uint8_t>> mask =
+        decodeTrimMask(stream + used, mask_size, finer ? *Icosphere::get(mask_level) : *coded_grid, mask_level);
     stream += used + mask_size;
     stream_size -= used + mask_size;
+    return mask;
+  };
+  std::vector<uint8_t> trimmed, snapped;
+  int mask_level = 0, snap_level = 0;
+  if (header.flags & kFlagTrimMask) {
+    Result<std::vector<uint8_t>> mask = readMask("hole mask", false, mask_level);
+    if (!mask.ok()) return mask.status();
+    trimmed = std::move(*mask);
+  }
+  if (header.flags & kFlagSnapMask) {
+    Result<std::vector<uint8_t>> mask = readMask("snap mask", true, snap_level);
+    if (!mask.ok()) return mask.status();
+    snapped = std::move(*mask);
   }
   const bool split = (header.flags & kFlagSplitColor) != 0;
   const int color_level = split ? header.color_level : coded_level;
@@ -908,7 +1021,7 @@ Result<DecodedSurface> decompress(const uint8_t* data, std::size_t size, const D
 
   clock.begin("transform", 0.5);
   const bool local_frames = (header.flags & kFlagLocalFrames) != 0;
-  Eigen::MatrixXd signal = synthesise(std::move(decoded->coefficients), coded_level, level, local_frames);
+  Eigen::MatrixXd signal = synthesise(std::move(decoded->coefficients), coded_level, level, local_frames, snapped);
   if (split) {
     const Eigen::MatrixXd color_signal = synthesise(std::move(color->coefficients), color_level, level, false);
     signal.conservativeResize(Eigen::NoChange, 6);

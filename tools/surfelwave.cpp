@@ -412,7 +412,7 @@ struct CompressArgs {
   double color_weight = 0.1;
   double color_share = -1.0;  // < 0: automatic
   double color_importance = 0.01;
-  int color_level_offset = 0;
+  std::string color_level_offset = "auto";  // or 0, 1, 2
   bool joint_color = false;
   bool no_color = false;
   std::string level_offset = "auto";  // or an integer
@@ -462,7 +462,7 @@ sw::Result<std::vector<uint8_t>> compressToFile(const CompressArgs& a, const sw:
   options.color_weight = a.color_weight;
   options.color_share = a.color_share;
   options.color_importance = a.color_importance;
-  options.color_level_offset = a.color_level_offset;
+  if (a.color_level_offset != "auto") options.color_level_offset = std::stoi(a.color_level_offset);
   options.joint_color = a.joint_color;
   if (a.level_offset != "auto") options.level_offset = std::stoi(a.level_offset);
   options.mapping.references = a.refs;
@@ -522,6 +522,8 @@ int runCompress(const CompressArgs& a) {
         .add("area_spread_after", report.area_spread_after)
         .add("trimmed_vertices", report.trimmed_vertices)
         .add("trim_mask_bytes", report.trim_mask_bytes)
+        .add("snapped_vertices", report.snapped_vertices)
+        .add("snap_mask_bytes", report.snap_mask_bytes)
         .add("split_color", report.split_color);
     if (report.split_color)
       j.add("color_share", report.color_share)
@@ -734,9 +736,9 @@ std::string batchOptionsKey(const CompressArgs& a) {
   char key[384];
   std::snprintf(key, sizeof key,
                 "bpp=%.15g bytes=%zu refs=%zu color_weight=%.15g color=%d joint_color=%d color_share=%.15g "
-                "color_importance=%.15g color_level_offset=%d level_offset=%s trim=%d allow_folds=%d area_warp=%.15g",
+                "color_importance=%.15g color_level_offset=%s level_offset=%s trim=%d allow_folds=%d area_warp=%.15g",
                 a.bpp, a.bytes, a.refs, a.color_weight, !a.no_color, a.joint_color, a.color_share, a.color_importance,
-                a.color_level_offset, a.level_offset.c_str(), !a.no_trim, a.allow_folds, a.area_warp);
+                a.color_level_offset.c_str(), a.level_offset.c_str(), !a.no_trim, a.allow_folds, a.area_warp);
   return key;
 }
 
@@ -1027,9 +1029,9 @@ std::pair<CLI::Option*, CLI::Option*> addCodecFlags(CLI::App* command, CompressA
           ->check(CLI::NonNegativeNumber)
           ->excludes(share);
   CLI::Option* color_level = command->add_option("--color-level-offset", args.color_level_offset,
-                                                  "Colour grid this many levels finer than the geometry's (4x the decoded surfels per level)")
-                                  ->default_val(0)
-                                  ->check(CLI::Range(0, 2));
+                                                  "Colour grid this many levels finer than the geometry's (4x the decoded surfels per level), or auto: with the automatic split, 1 is tried where the colour has a bit per grid vertex, and the better kept")
+                                  ->default_val("auto")
+                                  ->check(CLI::IsMember({"auto", "0", "1", "2"}));
   CLI::Option* joint = command->add_flag("--joint-color", args.joint_color,
                                          "Code x, y, z, r, g, b jointly after one KLT (the paper) instead of two streams")
                            ->excludes(share)

@@ -43,12 +43,12 @@ struct CompressOptions {
   // colours in 0..1): five to seven trial files, each with its own DetailFrames::kAuto choice.
   double color_share = -1.0;
   double color_importance = 0.01;
-  // The colour's grid is this many levels finer than the geometry's (the decoder subdivides the
-  // geometry to it, and gives 4× the surfels per level). On Spot surfelized at 60k, 1 raised
-  // Y-PSNR at 4 and 8 bpp (33.3 → 35.2, 34.5 → 40.9 dB) and lowered it at 2 bpp (31.1 → 29.8),
-  // lowered D2 PSNR by 1.6–10.8 dB (the subdivided vertices carry no coded detail), and took 5×
-  // as long to compress.
-  int color_level_offset = 0;
+  // The colour's grid is this many levels (0..2) finer than the geometry's (the decoder subdivides
+  // the geometry to it, and gives 4× the surfels per level), never coarser than the first level
+  // with more vertices than surfels. Unset (automatic): with the automatic split, where the colour
+  // stream holds at least a bit per colour-grid vertex, the file is also coded with the colour one
+  // level finer, and the lower split distortion is kept; else 0.
+  std::optional<int> color_level_offset;
   // The paper's joint coding instead (§4.1): x, y, z, r, g, b in one KLT and one stream, colour
   // (0..1) weighted by color_weight against geometry ÷ d_bb.
   bool joint_color = false;
@@ -101,6 +101,8 @@ struct CompressReport {
   double area_spread_after = 0.0;      // before and after the warp
   std::size_t trimmed_vertices = 0;   // grid vertices the decoder drops (holes of the input)
   std::size_t trim_mask_bytes = 0;    // their mask, at the start of the stream
+  std::size_t snapped_vertices = 0;   // colour-grid vertices above the grid level that the decoder's
+  std::size_t snap_mask_bytes = 0;    // refinement snaps onto an edge end (FORMAT.md §3.3), their mask
   std::size_t header_bytes = 0;
   std::size_t stream_bytes = 0;
   std::size_t bytes = 0;

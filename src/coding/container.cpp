@@ -74,7 +74,8 @@ std::vector<uint8_t> writeContainer(ContainerHeader header, const uint8_t* strea
   header.stream_crc = crc32(stream, stream_size);
   const bool split = (header.flags & kFlagSplitColor) != 0;
   const std::size_t header_size = containerHeaderSize(c, split);
-  if (!split) header.minor = std::min<uint8_t>(header.minor, 1);
+  // A file is written as the oldest minor version that has its flags.
+  header.minor = std::min<uint8_t>(header.minor, (header.flags & kFlagSnapMask) ? 3 : split ? 2 : 1);
   std::vector<uint8_t> out(kMagic, kMagic + 4);
   out.reserve(header_size + stream_size);
   out.push_back(header.major);
@@ -137,7 +138,7 @@ Result<ContainerView> readContainer(const uint8_t* data, std::size_t size, const
   if (h.level > kMaxLevel) return corrupt(name, 12, "grid level " + std::to_string(h.level) + " exceeds " + std::to_string(kMaxLevel));
   if ((h.layout & ~(kLayoutGeometry | kLayoutColor)) != 0 || h.layout == 0)
     return corrupt(name, 14, "unknown channel layout " + std::to_string(h.layout));
-  if ((h.flags & ~(kFlagTrimMask | kFlagLocalFrames | kFlagSplitColor)) != 0)
+  if ((h.flags & ~(kFlagTrimMask | kFlagLocalFrames | kFlagSplitColor | kFlagSnapMask)) != 0)
     return corrupt(name, 15, "unknown header flags " + std::to_string(h.flags));
   if (channels != h.channels())
     return corrupt(name, 13, std::to_string(channels) + " channels do not match the layout");

@@ -176,6 +176,54 @@ TEST(ColorCodec, AFinerColourGridSubdividesTheSameGeometry) {
   EXPECT_GT(coarse_metrics->y_psnr, 30.0);
 }
 
+// The blob's radial projection with a cap crushed towards the north pole: 3/4 of a radian of the
+// surface on 1/20 of that of the sphere, so the grid's edges span the cap.
+std::vector<Eigen::Vector3d> crushedCapMap(const SurfelSet& surfels) {
+  constexpr double kCap = 0.75, kCrush = 0.05;
+  std::vector<Eigen::Vector3d> sphere(surfels.size());
+  for (std::size_t i = 0; i < surfels.size(); ++i) {
+    const Eigen::Vector3d u = surfels.position[i].normalized();
+    const double theta = std::acos(std::clamp(u.z(), -1.0, 1.0)), phi = std::atan2(u.y(), u.x());
+    const double crushed = theta < kCap ? kCrush * theta
+                                        : kCrush * kCap + (theta - kCap) * (M_PI - kCrush * kCap) / (M_PI - kCap);
+    sphere[i] = Eigen::Vector3d(std::sin(crushed) * std::cos(phi), std::sin(crushed) * std::sin(phi), std::cos(crushed));
+  }
+  return sphere;
+}
+
+// The largest distance of a decoded point from the nearest input surfel's tangent plane.
+double farthestFromTangentPlanes(const SurfelSet& input, const SurfelSet& decoded) {
+  double farthest = 0.0;
+  for (const Eigen::Vector3d& p : decoded.position) {
+    std::size_t nearest = 0;
+    for (std::size_t i = 1; i < input.size(); ++i)
+      if ((input.position[i] - p).squaredNorm() < (input.position[nearest] - p).squaredNorm()) nearest = i;
+    farthest = std::max(farthest, std::abs(input.normal[nearest].dot(p - input.position[nearest])));
+  }
+  return farthest;
+}
+
+TEST(ColorCodec, AFinerColourGridSnapsTheVerticesTheButterflyPutsOffTheSurface) {
+  CompressOptions options;
+  options.bytes = 6000;
+  options.color_share = 0.4;
+  options.level_offset = 0;
+  options.area_warp = 0.0;
+  options.sphere = crushedCapMap(blob());
+  CompressReport coarse_report, fine_report;
+  const SurfelSet coarse = decodeOrFail(compressOrFail(blob(), options, &coarse_report));
+  options.color_level_offset = 1;
+  const std::vector<uint8_t> fine_file = compressOrFail(blob(), options, &fine_report);
+  const SurfelSet fine = decodeOrFail(fine_file);
+  EXPECT_EQ(coarse_report.snapped_vertices, 0u);
+  EXPECT_GT(fine_report.snapped_vertices, 0u);
+  EXPECT_EQ(fine_file[5], 3);  // version 1.3
+  ASSERT_EQ(fine.size(), 40962u);
+  const double coarse_far = farthestFromTangentPlanes(blob(), coarse), fine_far = farthestFromTangentPlanes(blob(), fine);
+  // Unsnapped, the butterfly put a point 0.20 off the surface here (0.034 on the coarse grid).
+  EXPECT_LT(fine_far, 1.5 * coarse_far);
+}
+
 TEST(ColorCodec, JointColourIsThePapersSingleStream) {
   CompressOptions options;
   options.bytes = 1600;

@@ -155,12 +155,18 @@ TEST(Container, TheTrimFlagIsKeptAndUnknownFlagsAreRefused) {
   Result<ContainerView> view = readContainer(file.data(), file.size());
   ASSERT_TRUE(view.ok()) << view.status().toString();
   EXPECT_EQ(view->header.flags, kFlagTrimMask);
-  h.flags = 8;
+  h.flags = kFlagTrimMask | kFlagSnapMask;
+  const std::vector<uint8_t> snap = writeContainer(h, stream.data(), stream.size());
+  EXPECT_EQ(snap[5], 3);  // the snap mask came with version 1.3
+  view = readContainer(snap.data(), snap.size());
+  ASSERT_TRUE(view.ok()) << view.status().toString();
+  EXPECT_EQ(view->header.flags, kFlagTrimMask | kFlagSnapMask);
+  h.flags = 16;
   const std::vector<uint8_t> unknown = writeContainer(h, stream.data(), stream.size());
   Result<ContainerView> refused = readContainer(unknown.data(), unknown.size(), "f.sfw");
   ASSERT_FALSE(refused.ok());
   EXPECT_EQ(refused.status().code(), ErrorCode::kCorruptStream);
-  EXPECT_NE(refused.status().message().find("unknown header flags 8"), std::string::npos) << refused.status().message();
+  EXPECT_NE(refused.status().message().find("unknown header flags 16"), std::string::npos) << refused.status().message();
 }
 
 TEST(Container, ANewerMajorVersionIsRefusedAndANewerMinorIsRead) {
