@@ -83,38 +83,22 @@ void butterflyRefine(const Icosphere& sphere, int from, Eigen::MatrixXd& signal,
 }
 
 // far[v]: grid vertex v (at its resampled position) lies farther than factor × the nearest
-// surfel's radius from every surfel (1), or farther than kGrossFactor × that (2).
+// surfel's radius from every surfel or farther than plane_factor × that radius from its tangent
+// plane (1), or farther than kGrossFactor × factor × that radius from every surfel (2).
 std::vector<uint8_t> farFromSurfels(const SurfelSet& surfels, const PointKdTree& tree,
-                                    const std::vector<Eigen::Vector3d>& grid_positions, double factor) {
+                                    const std::vector<Eigen::Vector3d>& grid_positions, double factor,
+                                    double plane_factor = std::numeric_limits<double>::infinity()) {
   std::vector<uint8_t> far(grid_positions.size());
 #pragma omp parallel for schedule(static)
   for (std::size_t v = 0; v < grid_positions.size(); ++v) {
     uint32_t nearest = 0;
     double d2 = 0.0;
     tree.knn(grid_positions[v], 1, &nearest, &d2);
-    const double reach = factor * double(surfels.radius[nearest]);
-    far[v] = d2 > kGrossFactor * kGrossFactor * reach * reach ? 2 : d2 > reach * reach ? 1 : 0;
+    const double radius = surfels.radius[nearest], reach = factor * radius;
+    const double off_plane = std::abs(surfels.normal[nearest].dot(grid_positions[v] - surfels.position[nearest]));
+    far[v] = d2 > kGrossFactor * kGrossFactor * reach * reach ? 2 : d2 > reach * reach || off_plane > plane_factor * radius ? 1 : 0;
   }
   return far;
-}
-
-// off[v]: `positions[v]` lies farther than factor × the nearest surfel's radius from every surfel,
-// or farther than kSnapPlaneFactor × that radius from the nearest surfel's tangent plane (what
-// D2 measures).
-constexpr double kSnapPlaneFactor = 0.5;
-std::vector<uint8_t> offSurface(const SurfelSet& surfels, const PointKdTree& tree,
-                                const std::vector<Eigen::Vector3d>& positions, double factor) {
-  std::vector<uint8_t> off(positions.size());
-#pragma omp parallel for schedule(static)
-  for (std::size_t v = 0; v < positions.size(); ++v) {
-    uint32_t nearest = 0;
-    double d2 = 0.0;
-    tree.knn(positions[v], 1, &nearest, &d2);
-    const double r = surfels.radius[nearest];
-    off[v] = d2 > factor * factor * r * r ||
-             std::abs(surfels.normal[nearest].dot(positions[v] - surfels.position[nearest])) > kSnapPlaneFactor * r;
-  }
-  return off;
 }
 
 // The trim flags of the mask-level vertices: a region is trimmed when most of its vertices are
@@ -419,7 +403,8 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
       std::vector<Eigen::Vector3d> positions(Icosphere::vertexCount(j + 1) - first);
       for (std::size_t k = 0; k < positions.size(); ++k)
         positions[k] = center + double(header.scale) * refined.row(Eigen::Index(first + k)).transpose();
-      const std::vector<uint8_t> far = offSurface(work, surfel_tree, positions, options.trim_factor);
+      // Half a radius off the tangent plane: what D2 measures.
+      const std::vector<uint8_t> far = farFromSurfels(work, surfel_tree, positions, options.trim_factor, 0.5);
       const std::span<const OddVertexStencil> stencils = finer->stencils(j);
       for (std::size_t k = 0; k < far.size(); ++k) {
         const OddVertexStencil& s = stencils[k];
