@@ -347,6 +347,7 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
   }
   r.header_bytes = containerHeaderSize(r.channels, split);
   const std::size_t coded_header_bytes = containerHeaderSize(channels);  // of a file of the coded channels alone
+  r.trimmed_vertices = r.trim_mask_bytes = r.snapped_vertices = r.snap_mask_bytes = 0;  // a report may be reused
   std::vector<uint8_t> mask_blocks;  // each mask's size (LEB128), its level, the mask: the hole mask, the snap mask
   std::vector<uint8_t> kept;        // per grid vertex; empty: all kept
   std::vector<uint8_t> trimmed_regions;  // the mask: per vertex of level trim_level
@@ -727,6 +728,7 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
 // for one trial on the armadillo surfelized at 134k), so compress searches only inputs of at most
 // kMaxSearchSurfels whose J grid has at most kMaxTrialVertices.
 constexpr double kMaxVerticesPerSurfel = 8.0;
+constexpr double kLevelSearchShare = 0.25;  // the colour share the search assumes when the share is automatic
 constexpr std::size_t kMaxTrialVertices = 200000;
 constexpr std::size_t kMaxSearchSurfels = 100000;
 struct LevelChoice {
@@ -742,7 +744,7 @@ Result<LevelChoice> chooseLevel(Prepared& prepared, const CompressOptions& optio
   CompressOptions geometry = options;
   geometry.progress = nullptr;
   if (split) {
-    const double share = options.color_share >= 0.0 ? options.color_share : 0.25;
+    const double share = options.color_share >= 0.0 ? options.color_share : kLevelSearchShare;
     const std::size_t header = containerHeaderSize(6, true);
     geometry.color = false;
     geometry.bits_per_surfel = 0.0;
@@ -866,8 +868,9 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
   Prepared prepared{std::move(work), lo, hi, std::move(*map), std::move(unwarped)};
   const std::size_t limit = byteLimit(options, n);
   int level = gridLevelFor(n, options.level_offset.value_or(0));
-  if (!options.level_offset && limit > 0 && !(options.max_error > 0.0) && n <= kMaxSearchSurfels &&
-      Icosphere::vertexCount(level) <= kMaxTrialVertices) {
+  const bool level_search = !options.level_offset && limit > 0 && !(options.max_error > 0.0) && n <= kMaxSearchSurfels &&
+                            Icosphere::vertexCount(level) <= kMaxTrialVertices;
+  if (level_search) {
     clock.begin("level search", 0.2);
     Result<LevelChoice> choice = chooseLevel(prepared, options, limit, r);
     if (!choice.ok()) return choice.status();
@@ -887,26 +890,43 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
   prepared.unwarped = {};
   Result<std::vector<uint8_t>> file = encodeOnGrid(prepared, level, options, r, clock);
   if (!file.ok()) return file.status();
+  // Codes the file again with `other` options on `other_level` and keeps it when the automatic
+  // split's distortion is lower; the report counts every trial.
+  auto keepIfBetter = [&](const char* stage, const CompressOptions& other, int other_level) -> Status {
+    clock.begin(stage, 0.95);
+    CompressReport other_report = r;
+    std::vector<StageTime> other_stages;
+    StageClock other_clock(other_stages, nullptr);
+    Result<std::vector<uint8_t>> other_file = encodeOnGrid(prepared, other_level, other, other_report, other_clock);
+    if (!other_file.ok()) return other_file.status();
+    r.split_trials = other_report.split_trials;
+    if (other_report.split_distortion < r.split_distortion) {
+      other_report.stages = std::move(r.stages);
+      r = std::move(other_report);
+      file = std::move(other_file);
+      level = other_level;
+    }
+    return Status();
+  };
+  const bool automatic_split = r.split_color && r.split_distortion > 0.0;
+  // The level search weighs the geometry alone, at the colour share kLevelSearchShare when the
+  // share is automatic; the split then gives colour its own share, and the geometry another part
+  // of the budget than the search assumed. So the levels next to the chosen one that the search
+  // considers are coded with the automatic split too, and the lowest distortion is kept.
+  if (automatic_split && level_search) {
+    const int base = gridLevelFor(n, 0), searched = level;
+    for (int other : {searched - 1, searched + 1})
+      if (other >= std::max(base - 1, 1) && other <= base + 1 && Icosphere::vertexCount(other) <= kMaxTrialVertices)
+        if (Status s = keepIfBetter("color split on the next level", options, other); !s.ok()) return s;
+  }
   // The automatic colour level: where the colour stream holds at least a bit per vertex of its
-  // grid, the file is coded again with the colour a level finer, and the lower split distortion
-  // (the automatic split's own measure) is kept.
+  // grid, the file is coded again with the colour a level finer, and the lower distortion is kept.
   const int finer_offset = r.color_level + 1 - level;
-  if (!options.color_level_offset && r.split_color && r.split_distortion > 0.0 && finer_offset <= 2 &&
-      r.color_level < kMaxLevel && 8 * r.color_stream_bytes >= Icosphere::vertexCount(r.color_level)) {
-    clock.begin("finer colour", 0.95);
+  if (automatic_split && !options.color_level_offset && finer_offset <= 2 && r.color_level < kMaxLevel &&
+      8 * r.color_stream_bytes >= Icosphere::vertexCount(r.color_level)) {
     CompressOptions finer = options;
     finer.color_level_offset = finer_offset;
-    CompressReport finer_report = r;
-    std::vector<StageTime> finer_stages;
-    StageClock finer_clock(finer_stages, nullptr);
-    Result<std::vector<uint8_t>> finer_file = encodeOnGrid(prepared, level, finer, finer_report, finer_clock);
-    if (!finer_file.ok()) return finer_file.status();
-    r.split_trials = finer_report.split_trials;
-    if (finer_report.split_distortion < r.split_distortion) {
-      finer_report.stages = std::move(r.stages);
-      r = std::move(finer_report);
-      file = std::move(finer_file);
-    }
+    if (Status s = keepIfBetter("finer colour", finer, level); !s.ok()) return s;
   }
   clock.finish();
   if (options.progress) options.progress("done", 1.0);

@@ -224,6 +224,29 @@ TEST(ColorCodec, AFinerColourGridSnapsTheVerticesTheButterflyPutsOffTheSurface) 
   EXPECT_LT(fine_far, 1.5 * coarse_far);
 }
 
+TEST(ColorCodec, TheAutomaticColourLevelKeepsTheBetterOfTheTwo) {
+  CompressOptions options;
+  options.bytes = 6000;  // 16 bits per surfel: the colour stream holds more than a bit per level-5 vertex
+  options.level_offset = 0;
+  CompressReport automatic_report;
+  const std::vector<uint8_t> automatic = compressOrFail(blob(), options, &automatic_report);
+  double distortion[2];
+  int trials[2];
+  for (int offset : {0, 1}) {
+    options.color_level_offset = offset;
+    CompressReport report;
+    distortion[offset] = combinedDistortion(blob(), decodeOrFail(compressOrFail(blob(), options, &report)),
+                                            options.color_importance);
+    trials[offset] = report.split_trials;
+    EXPECT_EQ(report.color_level, 5 + offset);
+  }
+  EXPECT_EQ(automatic_report.split_trials, trials[0] + trials[1]);  // both levels were tried
+  EXPECT_DOUBLE_EQ(automatic_report.split_distortion, std::min(distortion[0], distortion[1]));
+  EXPECT_EQ(automatic_report.color_level, distortion[1] < distortion[0] ? 6 : 5);
+  EXPECT_DOUBLE_EQ(combinedDistortion(blob(), decodeOrFail(automatic), options.color_importance),
+                   automatic_report.split_distortion);
+}
+
 TEST(ColorCodec, JointColourIsThePapersSingleStream) {
   CompressOptions options;
   options.bytes = 1600;
