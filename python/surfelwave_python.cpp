@@ -823,6 +823,8 @@ is at most this; about 10 decodes). None of them: the stream runs to full precis
 frames: "auto" codes geometry details in local frames and in x, y, z and keeps the closer (twice the
 time), "local" or "xyz" one of them. level_offset: the grid level relative to the first with more
 vertices than surfels; None chooses it per file among -1, 0, +1 (two or three trial files).
+color_level_offset: the colour grid this many levels (0..2) finer than the geometry's; None: with the
+automatic split, 1 is also tried where the colour stream holds a bit per grid vertex, and the better kept.
 sphere: an (N, 3) map from map_to_sphere to reuse.
 Every prefix of the stream decodes (decompress(max_bytes=...)).
 The report has the keys of `compress --json` (surfels_in, level, level_trials, grid_vertices, channels, bytes,
