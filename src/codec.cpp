@@ -910,14 +910,18 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
   };
   const bool automatic_split = r.split_color && r.split_distortion > 0.0;
   // The level search weighs the geometry alone, at the colour share kLevelSearchShare when the
-  // share is automatic; the split then gives colour its own share, and the geometry another part
-  // of the budget than the search assumed. So the levels next to the chosen one that the search
-  // considers are coded with the automatic split too, and the lowest distortion is kept.
+  // share is automatic. Where the split then gave colour much more (less), the geometry has less
+  // (more) of the budget than the search assumed, and the next coarser (finer) level the search
+  // considers is coded with the automatic split too; the lower distortion is kept.
+  constexpr double kShareTolerance = 0.1;
   if (automatic_split && level_search) {
-    const int base = gridLevelFor(n, 0), searched = level;
-    for (int other : {searched - 1, searched + 1})
-      if (other >= std::max(base - 1, 1) && other <= base + 1 && Icosphere::vertexCount(other) <= kMaxTrialVertices)
-        if (Status s = keepIfBetter("color split on the next level", options, other); !s.ok()) return s;
+    const int base = gridLevelFor(n, 0);
+    const int other = r.color_share > kLevelSearchShare + kShareTolerance   ? level - 1
+                      : r.color_share < kLevelSearchShare - kShareTolerance ? level + 1
+                                                                            : level;
+    if (other != level && other >= std::max(base - 1, 1) && other <= base + 1 &&
+        Icosphere::vertexCount(other) <= kMaxTrialVertices)
+      if (Status s = keepIfBetter("color split on the next level", options, other); !s.ok()) return s;
   }
   // The automatic colour level: where the colour stream holds at least a bit per vertex of its
   // grid, the file is coded again with the colour a level finer, and the lower distortion is kept.
