@@ -891,14 +891,15 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
   Result<std::vector<uint8_t>> file = encodeOnGrid(prepared, level, options, r, clock);
   if (!file.ok()) return file.status();
   // Codes the file again with `other` options on `other_level` and keeps it when the automatic
-  // split's distortion is lower; the report counts every trial.
-  auto keepIfBetter = [&](const char* stage, const CompressOptions& other, int other_level) -> Status {
+  // split's distortion is lower; the report counts every trial. A candidate that cannot be coded
+  // (the budget does not hold its header and masks) is skipped: the file in hand stands.
+  auto keepIfBetter = [&](const char* stage, const CompressOptions& other, int other_level) {
     clock.begin(stage, 0.95);
     CompressReport other_report = r;
     std::vector<StageTime> other_stages;
     StageClock other_clock(other_stages, nullptr);
     Result<std::vector<uint8_t>> other_file = encodeOnGrid(prepared, other_level, other, other_report, other_clock);
-    if (!other_file.ok()) return other_file.status();
+    if (!other_file.ok()) return;
     r.split_trials = other_report.split_trials;
     if (other_report.split_distortion < r.split_distortion) {
       other_report.stages = std::move(r.stages);
@@ -906,7 +907,6 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
       file = std::move(other_file);
       level = other_level;
     }
-    return Status();
   };
   const bool automatic_split = r.split_color && r.split_distortion > 0.0;
   // The level search weighs the geometry alone, at the colour share kLevelSearchShare when the
@@ -921,7 +921,7 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
                                                                             : level;
     if (other != level && other >= std::max(base - 1, 1) && other <= base + 1 &&
         Icosphere::vertexCount(other) <= kMaxTrialVertices)
-      if (Status s = keepIfBetter("color split on the next level", options, other); !s.ok()) return s;
+      keepIfBetter("color split on the next level", options, other);
   }
   // The automatic colour level: where the colour stream holds at least a bit per vertex of its
   // grid, the file is coded again with the colour a level finer, and the lower distortion is kept.
@@ -930,7 +930,7 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
       8 * r.color_stream_bytes >= Icosphere::vertexCount(r.color_level)) {
     CompressOptions finer = options;
     finer.color_level_offset = finer_offset;
-    if (Status s = keepIfBetter("finer colour", finer, level); !s.ok()) return s;
+    keepIfBetter("finer colour", finer, level);
   }
   clock.finish();
   if (options.progress) options.progress("done", 1.0);
