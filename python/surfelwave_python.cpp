@@ -482,6 +482,7 @@ py::tuple pyCompress(py::object surfels, py::object positions, py::object normal
     r["geometry_stream_bytes"] = report.geometry_stream_bytes;
     r["color_stream_bytes"] = report.color_stream_bytes;
     r["split_trials"] = report.split_trials;
+    r["geometry_d2_loss_db"] = number(report.geometry_d2_loss_db);
   }
   r["stages"] = stagesDict(report.stages);
   if (!report.mapping.steps.empty()) r["map_steps"] = stagesDict(report.mapping.steps);
@@ -830,7 +831,7 @@ Every prefix of the stream decodes (decompress(max_bytes=...)).
 The report has the keys of `compress --json` (surfels_in, level, level_trials, grid_vertices, channels, bytes,
 header_bytes, bits_per_surfel, planes, mapping_error_rms, folded_fraction, resample_fallback,
 local_frames, flipped_grid_fraction, area_warp_steps, area_warp_used, area_spread_before, area_spread_after, trimmed_vertices, trim_mask_bytes, snapped_vertices, snap_mask_bytes, split_color (with it
-color_share, color_level, geometry_stream_bytes, color_stream_bytes, split_trials), stages {stage: ms},
+color_share, color_level, geometry_stream_bytes, color_stream_bytes, split_trials, geometry_d2_loss_db), stages {stage: ms},
 map_steps {step: ms} (when the map was made here), ms; with
 max_error also e_rms_dbb, max_error_met, rate_search_steps); not peak_rss_mb.
 Raises surfelwave.Error: invalid_argument (fewer than 32 surfels), disconnected, not_genus_0.

@@ -262,6 +262,17 @@ Eigen::MatrixXd synthesise(Eigen::MatrixXd coded, int coded_level, int level, bo
   return signal;
 }
 
+// A mask block at the start of the stream (FORMAT.md §3.1, §3.3): its size (LEB128), its level,
+// its flags; decompress reads it back with readMask.
+void appendMaskBlock(const std::vector<uint8_t>& mask, int level, std::vector<uint8_t>& blocks) {
+  for (std::size_t rest = mask.size();; rest >>= 7) {
+    blocks.push_back(uint8_t((rest & 0x7F) | (rest > 0x7F ? 0x80 : 0)));
+    if (rest <= 0x7F) break;
+  }
+  blocks.push_back(uint8_t(level));
+  blocks.insert(blocks.end(), mask.begin(), mask.end());
+}
+
 Eigen::RowVectorXd headerMean(const ContainerHeader& header) {
   Eigen::RowVectorXd mean(header.channels());
   for (int k = 0; k < header.channels(); ++k) mean[k] = header.klt_mean[std::size_t(k)];
@@ -363,12 +374,7 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
       if (std::find(trimmed.begin(), trimmed.end(), 1) == trimmed.end()) continue;
       const std::vector<uint8_t> mask = encodeTrimMask(trimmed, *grid, mask_level);
       if (limit > 0 && mask.size() * std::size_t(share) > budget) continue;
-      for (std::size_t rest = mask.size();; rest >>= 7) {
-        mask_blocks.push_back(uint8_t((rest & 0x7F) | (rest > 0x7F ? 0x80 : 0)));
-        if (rest <= 0x7F) break;
-      }
-      mask_blocks.push_back(uint8_t(mask_level));
-      mask_blocks.insert(mask_blocks.end(), mask.begin(), mask.end());
+      appendMaskBlock(mask, mask_level, mask_blocks);
       kept = keptVertices(*grid, mask_level, trimmed);
       trimmed_regions = trimmed;
       trim_level = mask_level;
@@ -430,12 +436,7 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
     if (count > 0 && (limit == 0 || 8 * mask.size() <= budget)) {
       r.snapped_vertices = count;
       const std::size_t before = mask_blocks.size();
-      for (std::size_t rest = mask.size();; rest >>= 7) {
-        mask_blocks.push_back(uint8_t((rest & 0x7F) | (rest > 0x7F ? 0x80 : 0)));
-        if (rest <= 0x7F) break;
-      }
-      mask_blocks.push_back(uint8_t(color_level));
-      mask_blocks.insert(mask_blocks.end(), mask.begin(), mask.end());
+      appendMaskBlock(mask, color_level, mask_blocks);
       r.snap_mask_bytes = mask_blocks.size() - before;
     }
   }
@@ -803,6 +804,18 @@ Result<LevelChoice> chooseLevel(Prepared& prepared, const CompressOptions& optio
   return best;
 }
 
+// The D2 MSE of a file's decoded surface against the input, in units of the peak squared
+// (symmetric: the larger direction); at `level` ≥ 0, of the file decoded at that grid level.
+Result<double> d2Of(const SurfelSet& input, const std::vector<uint8_t>& file, int level) {
+  DecompressOptions at_level;
+  at_level.level = level;
+  Result<DecodedSurface> decoded = decompress(file.data(), file.size(), at_level);
+  if (!decoded.ok()) return decoded.status();
+  Result<PointMetrics> m = pointMetrics(input, decoded->surfels);
+  if (!m.ok()) return m.status();
+  return std::max(m->ref_to_test.d2_mse, m->test_to_ref.d2_mse) / (m->peak * m->peak);
+}
+
 }  // namespace
 
 Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOptions& options,
@@ -908,7 +921,8 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
       level = other_level;
     }
   };
-  const bool automatic_split = r.split_color && r.split_distortion > 0.0;
+  const bool automatic_split = r.split_color && r.split_trials > 0;
+  std::vector<int> coded_levels{level};  // the geometry levels coded with the automatic split
   // The level search weighs the geometry alone, at the colour share kLevelSearchShare when the
   // share is automatic. Where the split then gave colour much more (less), the geometry has less
   // (more) of the budget than the search assumed, and the next coarser (finer) level the search
@@ -920,8 +934,10 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
                       : r.color_share < kLevelSearchShare - kShareTolerance ? level + 1
                                                                             : level;
     if (other != level && other >= std::max(base - 1, 1) && other <= base + 1 &&
-        Icosphere::vertexCount(other) <= kMaxTrialVertices)
+        Icosphere::vertexCount(other) <= kMaxTrialVertices) {
       keepIfBetter("color split on the next level", options, other);
+      coded_levels.push_back(other);
+    }
   }
   // The automatic colour level: where the colour stream holds at least a bit per vertex of its
   // grid, the file is coded again with the colour a level finer, and the lower distortion is kept.
@@ -931,6 +947,29 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
     CompressOptions finer = options;
     finer.color_level_offset = finer_offset;
     keepIfBetter("finer colour", finer, level);
+  }
+  // A split file whose geometry level is below its colour level decodes to the colour grid, its
+  // vertices above the geometry's level refined from it. Where the levels are automatic and the
+  // colour grid's own level has not been coded, the geometry is coded on it too (colour at offset
+  // 0), and the lower distortion kept.
+  const int color_grid_level = r.color_level;
+  if (automatic_split && level_search && !options.color_level_offset && color_grid_level > level &&
+      std::find(coded_levels.begin(), coded_levels.end(), color_grid_level) == coded_levels.end() &&
+      color_grid_level <= gridLevelFor(n, 0) + 1 && Icosphere::vertexCount(color_grid_level) <= kMaxTrialVertices) {
+    CompressOptions on_color_grid = options;
+    on_color_grid.color_level_offset = 0;
+    keepIfBetter("geometry on the colour grid", on_color_grid, color_grid_level);
+  }
+  if (r.split_color && r.color_level > level) {
+    // What the refinement does to the geometry: D2 of the decoded surface against that of the
+    // geometry grid alone (the same file decoded at its level).
+    clock.begin("geometry check", 0.98);
+    Result<double> decoded_d2 = d2Of(prepared.work, *file, -1);
+    if (!decoded_d2.ok()) return decoded_d2.status();
+    Result<double> grid_d2 = d2Of(prepared.work, *file, level);
+    if (!grid_d2.ok()) return grid_d2.status();
+    constexpr double kTiny = 1e-300;  // a perfect grid (a constant-geometry test) does not divide by 0
+    r.geometry_d2_loss_db = 10.0 * std::log10(std::max(*decoded_d2, kTiny) / std::max(*grid_d2, kTiny));
   }
   clock.finish();
   if (options.progress) options.progress("done", 1.0);
@@ -958,7 +997,8 @@ Result<DecodedSurface> decompress(const uint8_t* data, std::size_t size, const D
   const uint8_t* stream = view->stream;
   std::size_t stream_size = view->stream_available;
   // The masks at the start of the stream: each its size (LEB128), its level, then its flags.
-  auto readMask = [&](const char* what, bool finer, int& mask_level) -> Result<std::vector<uint8_t>> {
+  // `required` ≥ 0: the only level the mask may have.
+  auto readMask = [&](const char* what, bool finer, int required, int& mask_level) -> Result<std::vector<uint8_t>> {
     std::size_t mask_size = 0, used = 0;
     for (int shift = 0;; shift += 7, ++used) {
       if (used >= stream_size) return Status(ErrorCode::kTruncated, std::string("cut inside the ") + what + ", before the first coefficient");
@@ -970,6 +1010,9 @@ Result<DecodedSurface> decompress(const uint8_t* data, std::size_t size, const D
     if (stream_size < used + mask_size)
       return Status(ErrorCode::kTruncated, std::string("cut inside the ") + what + ", before the first coefficient");
     mask_level = stream[used - 1];
+    if (required >= 0 && mask_level != required)
+      return Status(ErrorCode::kCorruptStream, std::string(what) + " level " + std::to_string(mask_level) +
+                                                   " is not the colour level " + std::to_string(required));
     if (finer ? mask_level <= coded_level || mask_level > kMaxLevel : mask_level > coded_level)
       return Status(ErrorCode::kCorruptStream, std::string(what) + " level " + std::to_string(mask_level) + " is " +
                                                    (finer ? "not finer than" : "finer than") + " the grid level " +
@@ -983,17 +1026,18 @@ Result<DecodedSurface> decompress(const uint8_t* data, std::size_t size, const D
   std::vector<uint8_t> trimmed, snapped;
   int mask_level = 0, snap_level = 0;
   if (header.flags & kFlagTrimMask) {
-    Result<std::vector<uint8_t>> mask = readMask("hole mask", false, mask_level);
+    Result<std::vector<uint8_t>> mask = readMask("hole mask", false, -1, mask_level);
     if (!mask.ok()) return mask.status();
     trimmed = std::move(*mask);
   }
+  const bool split = (header.flags & kFlagSplitColor) != 0;
+  const int color_level = split ? header.color_level : coded_level;
   if (header.flags & kFlagSnapMask) {
-    Result<std::vector<uint8_t>> mask = readMask("snap mask", true, snap_level);
+    // (The encoder's geometry-only trial files carry a snap mask too.)
+    Result<std::vector<uint8_t>> mask = readMask("snap mask", true, split ? color_level : -1, snap_level);
     if (!mask.ok()) return mask.status();
     snapped = std::move(*mask);
   }
-  const bool split = (header.flags & kFlagSplitColor) != 0;
-  const int color_level = split ? header.color_level : coded_level;
   const int level = options.level < 0 ? std::max(coded_level, color_level) : options.level;
   if (level > kMaxLevel)
     return Status(ErrorCode::kInvalidArgument, "decompress: level " + std::to_string(level) + " exceeds " +

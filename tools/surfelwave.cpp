@@ -530,7 +530,8 @@ int runCompress(const CompressArgs& a) {
           .add("color_level", report.color_level)
           .add("geometry_stream_bytes", report.geometry_stream_bytes)
           .add("color_stream_bytes", report.color_stream_bytes)
-          .add("split_trials", report.split_trials);
+          .add("split_trials", report.split_trials)
+          .add("geometry_d2_loss_db", report.geometry_d2_loss_db);
     j.add("stages", stagesJson(report.stages));
     if (!report.mapping.steps.empty()) j.add("map_steps", stagesJson(report.mapping.steps));
     j.add("ms", ms).add("peak_rss_mb", peakRssMegabytes());

@@ -116,6 +116,9 @@ struct CompressReport {
   int level_trials = 0;                  // grid levels tried by the automatic level choice
   int split_trials = 0;                  // shares tried by the automatic split
   double split_distortion = 0.0;         // D of the chosen share (automatic split only)
+  double geometry_d2_loss_db = 0.0;      // colour grid finer than the geometry's: how far the
+                                         // refined surface's D2 lies below that of the geometry
+                                         // grid decoded alone, dB (0: the decoded surface is that grid)
   double e_rms = 0.0;           // with max_error: E_RMS of the returned file
   bool max_error_met = false;   // with max_error: e_rms ≤ max_error
   int rate_search_steps = 0;    // with max_error: files decoded and measured

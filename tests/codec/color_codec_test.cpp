@@ -222,6 +222,20 @@ TEST(ColorCodec, AFinerColourGridSnapsTheVerticesTheButterflyPutsOffTheSurface) 
   const double coarse_far = farthestFromTangentPlanes(blob(), coarse), fine_far = farthestFromTangentPlanes(blob(), fine);
   // Unsnapped, the butterfly put a point 0.20 off the surface here (0.034 on the coarse grid).
   EXPECT_LT(fine_far, 1.5 * coarse_far);
+  // The mask's level is the colour level (the blob is closed: the snap mask opens the stream).
+  Result<ContainerView> view = readContainer(fine_file.data(), fine_file.size());
+  ASSERT_TRUE(view.ok());
+  std::vector<uint8_t> stream(view->stream, view->stream + view->stream_available);
+  std::size_t at = 0;
+  while (stream[at] & 0x80) ++at;
+  ASSERT_EQ(stream[at + 1], 6);
+  stream[at + 1] = 7;
+  const std::vector<uint8_t> wrong_level = writeContainer(view->header, stream.data(), stream.size());
+  Result<DecodedSurface> refused = decompress(wrong_level.data(), wrong_level.size());
+  ASSERT_FALSE(refused.ok());
+  EXPECT_EQ(refused.status().code(), ErrorCode::kCorruptStream);
+  EXPECT_NE(refused.status().message().find("snap mask level 7 is not the colour level 6"), std::string::npos)
+      << refused.status().message();
 }
 
 TEST(ColorCodec, TheAutomaticColourLevelKeepsTheBetterOfTheTwo) {
@@ -245,6 +259,73 @@ TEST(ColorCodec, TheAutomaticColourLevelKeepsTheBetterOfTheTwo) {
   EXPECT_EQ(automatic_report.color_level, distortion[1] < distortion[0] ? 6 : 5);
   EXPECT_DOUBLE_EQ(combinedDistortion(blob(), decodeOrFail(automatic), options.color_importance),
                    automatic_report.split_distortion);
+}
+
+SurfelSet decodeAtLevel(const std::vector<uint8_t>& file, int level) {
+  DecompressOptions options;
+  options.level = level;
+  Result<DecodedSurface> out = decompress(file.data(), file.size(), options);
+  EXPECT_TRUE(out.ok()) << out.status().toString();
+  return out.ok() ? out->surfels : SurfelSet{};
+}
+
+// D2 MSE in units of the peak squared, symmetric (the worse direction).
+double d2Mse(const SurfelSet& reference, const SurfelSet& decoded) {
+  Result<PointMetrics> m = pointMetrics(reference, decoded);
+  EXPECT_TRUE(m.ok());
+  return std::max(m->ref_to_test.d2_mse, m->test_to_ref.d2_mse) / (m->peak * m->peak);
+}
+
+bool hasStage(const CompressReport& report, const std::string& name) {
+  for (const StageTime& stage : report.stages)
+    if (stage.stage == name) return true;
+  return false;
+}
+
+// D of the automatic split with the geometry on `level_offset` from J (the file's report).
+double distortionAtLevelOffset(CompressOptions options, int level_offset) {
+  options.level_offset = level_offset;
+  CompressReport report;
+  compressOrFail(blob(), options, &report);
+  return report.split_distortion;
+}
+
+TEST(ColorCodec, WhereTheGeometryWouldBeRefinedTheColourGridsOwnLevelIsTriedToo) {
+  // The level search takes level 4 for the blob's geometry; colour is on level 5 (J) at least.
+  for (std::size_t bytes : {800, 2400}) {
+    CompressOptions options;
+    options.bytes = bytes;
+    CompressReport report;
+    const std::vector<uint8_t> file = compressOrFail(blob(), options, &report);
+    EXPECT_TRUE(hasStage(report, "geometry on the colour grid")) << bytes;
+    EXPECT_EQ(report.level, 5) << bytes;
+    EXPECT_EQ(report.color_level, 5) << bytes;
+    EXPECT_FALSE(hasStage(report, "geometry check")) << bytes;  // nothing is refined
+    EXPECT_EQ(report.geometry_d2_loss_db, 0.0);
+    EXPECT_DOUBLE_EQ(report.split_distortion, distortionAtLevelOffset(options, 0)) << bytes;
+    EXPECT_LT(report.split_distortion, distortionAtLevelOffset(options, -1)) << bytes;
+    EXPECT_DOUBLE_EQ(combinedDistortion(blob(), decodeOrFail(file), options.color_importance), report.split_distortion);
+  }
+}
+
+TEST(ColorCodec, ARefinedSplitFileReportsWhatTheRefinementDoesToD2) {
+  // With the cap crushed, the level-4 geometry under level-5 colour (some vertices snapped) has a
+  // lower D than the geometry on level 5, and decodes to a better D2 than its level-4 grid alone.
+  CompressOptions options;
+  options.bytes = 400;
+  options.area_warp = 0.0;
+  options.sphere = crushedCapMap(blob());
+  CompressReport report;
+  const std::vector<uint8_t> file = compressOrFail(blob(), options, &report);
+  ASSERT_EQ(report.level, 4);
+  ASSERT_EQ(report.color_level, 5);
+  EXPECT_GT(report.snapped_vertices, 0u);
+  EXPECT_TRUE(hasStage(report, "geometry on the colour grid"));
+  EXPECT_DOUBLE_EQ(report.split_distortion, distortionAtLevelOffset(options, -1));
+  EXPECT_LT(report.split_distortion, distortionAtLevelOffset(options, 0));
+  const double decoded = d2Mse(blob(), decodeOrFail(file)), grid = d2Mse(blob(), decodeAtLevel(file, 4));
+  EXPECT_LT(decoded, grid);
+  EXPECT_NEAR(report.geometry_d2_loss_db, 10.0 * std::log10(decoded / grid), 1e-9);
 }
 
 TEST(ColorCodec, JointColourIsThePapersSingleStream) {
