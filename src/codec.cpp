@@ -438,6 +438,10 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
       const std::size_t before = mask_blocks.size();
       appendMaskBlock(mask, color_level, mask_blocks);
       r.snap_mask_bytes = mask_blocks.size() - before;
+    } else if (count > 0 && !kept.empty()) {
+      // The decoder will not snap: the trimmed vertices' colour targets are refined as it refines.
+      refined.bottomRows(refined.rows() - signal->rows()).setZero();
+      for (int j = level; j < color_level; ++j) butterflyRefine(*Icosphere::get(j + 1), j, refined);
     }
   }
 
