@@ -467,6 +467,7 @@ py::tuple pyCompress(py::object surfels, py::object positions, py::object normal
   r["local_frames"] = report.local_frames;
   r["flipped_grid_fraction"] = number(report.flipped_grid_fraction);
   r["area_warp_steps"] = report.area_warp_steps;
+  r["area_warp_halvings"] = report.area_warp_halvings;
   r["area_warp_used"] = report.area_warp_used;
   r["area_spread_before"] = number(report.area_spread_before);
   r["area_spread_after"] = number(report.area_spread_after);
@@ -830,7 +831,7 @@ sphere: an (N, 3) map from map_to_sphere to reuse.
 Every prefix of the stream decodes (decompress(max_bytes=...)).
 The report has the keys of `compress --json` (surfels_in, level, level_trials, grid_vertices, channels, bytes,
 header_bytes, bits_per_surfel, planes, mapping_error_rms, folded_fraction, resample_fallback,
-local_frames, flipped_grid_fraction, area_warp_steps, area_warp_used, area_spread_before, area_spread_after, trimmed_vertices, trim_mask_bytes, snapped_vertices, snap_mask_bytes, split_color (with it
+local_frames, flipped_grid_fraction, area_warp_steps, area_warp_halvings, area_warp_used, area_spread_before, area_spread_after, trimmed_vertices, trim_mask_bytes, snapped_vertices, snap_mask_bytes, split_color (with it
 color_share, color_level, geometry_stream_bytes, color_stream_bytes, split_trials, geometry_d2_loss_db), stages {stage: ms},
 map_steps {step: ms} (when the map was made here), ms; with
 max_error also e_rms_dbb, max_error_met, rate_search_steps); not peak_rss_mb.

@@ -878,6 +878,7 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
     warpToEvenArea(area, map->sphere, warp, &warp_report);
     r.area_warp_used = true;
     r.area_warp_steps = warp_report.steps;
+    r.area_warp_halvings = warp_report.halvings;
     r.area_spread_before = warp_report.density_spread_before;
     r.area_spread_after = warp_report.density_spread_after;
   }

@@ -517,6 +517,7 @@ int runCompress(const CompressArgs& a) {
         .add("local_frames", report.local_frames)
         .add("flipped_grid_fraction", report.flipped_grid_fraction)
         .add("area_warp_steps", report.area_warp_steps)
+        .add("area_warp_halvings", report.area_warp_halvings)
         .add("area_warp_used", report.area_warp_used)
         .add("area_spread_before", report.area_spread_before)
         .add("area_spread_after", report.area_spread_after)

@@ -95,6 +95,7 @@ struct CompressReport {
   bool local_frames = false;          // the geometry details were coded in local frames
   double flipped_grid_fraction = 0.0; // grid triangles facing against the surface when pulled back
   int area_warp_steps = 0;             // steps the warp took (0: no warp)
+  int area_warp_halvings = 0;          // step halvings that kept every warp grid triangle positive
   bool area_warp_used = false;         // the file is coded on the warped map (the level search
                                        // codes the J grid with and without it and keeps the better)
   double area_spread_before = 0.0;     // log10 of the p90 / p10 of surface area per sphere area,

@@ -4,7 +4,6 @@
 #include <Eigen/SparseCholesky>
 #include <algorithm>
 #include <array>
-#include <chrono>
 #include <cmath>
 #include <cstdint>
 #include <map>
@@ -27,6 +26,10 @@ constexpr double kEmptyDensity = 0.05;
 // A step may shrink or grow a grid triangle by at most this factor; the flow's steps compose, and
 // steps that each distort little keep the composite smooth at the scale of the points.
 constexpr double kLeastAreaRatio = 0.8;
+
+// The flow follows −∇ log ρ with ρ clamped below at this (of the uniform density), so that the
+// pull of an almost empty vertex stays bounded.
+constexpr double kDensityFloor = 1e-3;
 
 // The signed volume u · (b × c) of the corners' cone: positive when u is on the inner side of
 // the great circle through b and c.
@@ -163,7 +166,6 @@ double spread(const Eigen::VectorXd& density, const Eigen::VectorXd& vertex_area
 
 void warpToEvenArea(const std::vector<double>& area, std::vector<Eigen::Vector3d>& sphere,
                     const AreaWarpOptions& options, AreaWarpReport* report) {
-  const auto start = std::chrono::steady_clock::now();
   AreaWarpReport local;
   AreaWarpReport& r = report ? *report : local;
   r = AreaWarpReport{};
@@ -188,7 +190,9 @@ void warpToEvenArea(const std::vector<double>& area, std::vector<Eigen::Vector3d
 
   const std::size_t n = sphere.size();
   std::vector<Location> where(n);
-  Eigen::VectorXd mass(nv), density(nv), log_density(nv), used_area(nv);
+  Eigen::VectorXd mass(nv), density(nv), log_density(nv), used_area = Eigen::VectorXd::Zero(nv);
+  for (std::size_t t = 0; t < nt; ++t)  // each vertex's velocity is the mean over its triangles
+    for (int k = 0; k < 3; ++k) used_area[triangles[t][std::size_t(k)]] += g.triangle_area[t];
   std::vector<uint8_t> empty(vertices.size());
   std::vector<Eigen::Vector3d> velocity(vertices.size()), moved(vertices.size());
 #pragma omp parallel for schedule(static)
@@ -219,18 +223,14 @@ void warpToEvenArea(const std::vector<double>& area, std::vector<Eigen::Vector3d
   r.density_spread_before = spread(density, vertex_area);
   double remaining = options.length * options.length;  // flow time: ρ diffuses with unit diffusivity
   while (remaining > 0.0 && r.steps < options.max_steps) {
-    for (Eigen::Index v = 0; v < nv; ++v) log_density[v] = std::log(std::max(density[v], 1e-3));
+    for (Eigen::Index v = 0; v < nv; ++v) log_density[v] = std::log(std::max(density[v], kDensityFloor));
     std::fill(velocity.begin(), velocity.end(), Eigen::Vector3d::Zero());
-    used_area.setZero();
     for (std::size_t t = 0; t < nt; ++t) {
       const std::array<int32_t, 3>& tri = triangles[t];
       const Eigen::Vector3d grad = log_density[tri[0]] * g.hat_gradient[t][0] +
                                    log_density[tri[1]] * g.hat_gradient[t][1] +
                                    log_density[tri[2]] * g.hat_gradient[t][2];
-      for (int k = 0; k < 3; ++k) {
-        velocity[std::size_t(tri[std::size_t(k)])] -= g.triangle_area[t] * grad;
-        used_area[tri[std::size_t(k)]] += g.triangle_area[t];
-      }
+      for (int k = 0; k < 3; ++k) velocity[std::size_t(tri[std::size_t(k)])] -= g.triangle_area[t] * grad;
     }
     double fastest = 0.0;
     for (Eigen::Index v = 0; v < nv; ++v) {
@@ -275,7 +275,6 @@ void warpToEvenArea(const std::vector<double>& area, std::vector<Eigen::Vector3d
     smoothedDensity();
   }
   r.density_spread_after = spread(density, vertex_area);
-  r.ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
 }
 
 }  // namespace surfelwave

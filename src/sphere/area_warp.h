@@ -40,7 +40,6 @@ struct AreaWarpReport {
   int halvings = 0;               // step halvings to keep every grid triangle positive
   double density_spread_before = 0.0;  // log10 of the 90th over the 10th percentile of the smoothed density
   double density_spread_after = 0.0;   // (per grid vertex, weighted by vertex area)
-  double ms = 0.0;
 };
 
 // Moves the unit vectors `sphere` (one per surfel, weight `area` each, ≥ 0, not all 0) in place.
