@@ -228,7 +228,6 @@ TEST(Codec, AHoleIsTrimmedByTheMaskAndAClosedSurfaceSendsNone) {
   CompressOptions options;
   options.bytes = 3000;
   options.level_offset = 0;  // both files on one grid
-  options.area_warp = 0.0;  // the warp moves the hole's edge on the sphere; this test is about the mask
   CompressReport with, without;
   Result<std::vector<uint8_t>> trimmed = compress(open, options, &with);
   ASSERT_TRUE(trimmed.ok()) << trimmed.status().toString();
@@ -249,7 +248,12 @@ TEST(Codec, AHoleIsTrimmedByTheMaskAndAClosedSurfaceSendsNone) {
   // The untrimmed grid spans the hole with invented surface far from every input point.
   const double far_with = farthestDecoded(open, a.surfels), far_without = farthestDecoded(open, b.surfels);
   EXPECT_GT(far_without, 0.05);
-  EXPECT_LT(far_with, 0.5 * far_without);
+  // The mask drops the vertices farther than trim_factor radii from every surfel: no kept one lies
+  // farther than that from the input (here 0.056 d_bb against 0.076), and the untrimmed grid's do.
+  const double criterion =
+      options.trim_factor * *std::max_element(open.radius.begin(), open.radius.end()) / diagonal(open);
+  EXPECT_LT(far_with, criterion);
+  EXPECT_GT(far_without, criterion);
   EXPECT_LT(directedRms(a.surfels, open), directedRms(b.surfels, open));
 
   CompressReport closed;
