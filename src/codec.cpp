@@ -207,15 +207,21 @@ Klt kltWithGeometryInPlace(const Eigen::MatrixXd& signal, const std::vector<doub
   return klt;
 }
 
-// The symmetric point-to-plane MSE between the input and the surface a file decodes to, on the
-// decoded surface's own normals (D2 of pointMetrics with D2Normals::kOwn): what the frames choice
-// compares.
-Result<double> surfaceError(const SurfelSet& input, const std::vector<uint8_t>& file) {
-  Result<DecodedSurface> decoded = decompress(file.data(), file.size());
+// D2 MSE, symmetric: the larger direction.
+double symmetricD2(const PointMetrics& m) { return std::max(m.ref_to_test.d2_mse, m.test_to_ref.d2_mse); }
+
+// The symmetric point-to-plane MSE between the input and the surface a file decodes to (at grid
+// `level`; −1: the file's own), with `normals` as pointMetrics takes them. On the decoded
+// surface's own normals (kOwn) it is what the frames choice compares.
+Result<double> surfaceError(const SurfelSet& input, const std::vector<uint8_t>& file,
+                            D2Normals normals = D2Normals::kOwn, int level = -1) {
+  DecompressOptions at_level;
+  at_level.level = level;
+  Result<DecodedSurface> decoded = decompress(file.data(), file.size(), at_level);
   if (!decoded.ok()) return decoded.status();
-  Result<PointMetrics> m = pointMetrics(input, decoded->surfels, {.d2_normals = D2Normals::kOwn});
+  Result<PointMetrics> m = pointMetrics(input, decoded->surfels, {.d2_normals = normals});
   if (!m.ok()) return m.status();
-  return std::max(m->ref_to_test.d2_mse, m->test_to_ref.d2_mse);
+  return symmetricD2(*m);
 }
 
 // Row weights of the coded coefficients: the basis norms (§2.6), and in local-frame mode the
@@ -688,7 +694,7 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
       if (!decoded.ok()) return decoded.status();
       Result<PointMetrics> m = pointMetrics(work, decoded->surfels);
       if (!m.ok()) return m.status();
-      const double d2 = std::max(m->ref_to_test.d2_mse, m->test_to_ref.d2_mse) / (m->peak * m->peak);
+      const double d2 = symmetricD2(*m) / (m->peak * m->peak);
       const double y = std::max(m->ref_to_test.y_mse, m->test_to_ref.y_mse);
       distortion[std::size_t(rung)] = d2 + options.color_importance * y;
       ++r.split_trials;
@@ -775,7 +781,7 @@ Result<LevelChoice> chooseLevel(Prepared& prepared, const CompressOptions& optio
     if (!e.ok()) return e.status();
     Result<PointMetrics> m = pointMetrics(work, decoded->surfels);
     if (!m.ok()) return m.status();
-    const double d2 = std::max({m->ref_to_test.d2_mse, m->test_to_ref.d2_mse, 1e-300});
+    const double d2 = std::max(symmetricD2(*m), 1e-300);
     const double score = 2.0 * std::log(std::max(e->e_rms, 1e-150)) + std::log(d2);
     if (score < best_score) {
       best_score = score;
@@ -806,18 +812,6 @@ Result<LevelChoice> chooseLevel(Prepared& prepared, const CompressOptions& optio
     if (Status s = trial(base + 1); !s.ok()) return s;
   }
   return best;
-}
-
-// The D2 MSE of a file's decoded surface against the input, in units of the peak squared
-// (symmetric: the larger direction); at `level` ≥ 0, of the file decoded at that grid level.
-Result<double> d2Of(const SurfelSet& input, const std::vector<uint8_t>& file, int level) {
-  DecompressOptions at_level;
-  at_level.level = level;
-  Result<DecodedSurface> decoded = decompress(file.data(), file.size(), at_level);
-  if (!decoded.ok()) return decoded.status();
-  Result<PointMetrics> m = pointMetrics(input, decoded->surfels);
-  if (!m.ok()) return m.status();
-  return std::max(m->ref_to_test.d2_mse, m->test_to_ref.d2_mse) / (m->peak * m->peak);
 }
 
 }  // namespace
@@ -928,18 +922,21 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
   };
   const bool automatic_split = r.split_color && r.split_trials > 0;
   std::vector<int> coded_levels{level};  // the geometry levels coded with the automatic split
+  // The levels the level search considers: J − 1 … J + 1, each within kMaxTrialVertices.
+  const int base = gridLevelFor(n, 0);
+  auto searched = [&](int l) {
+    return l >= std::max(base - 1, 1) && l <= base + 1 && Icosphere::vertexCount(l) <= kMaxTrialVertices;
+  };
   // The level search weighs the geometry alone, at the colour share kLevelSearchShare when the
   // share is automatic. Where the split then gave colour much more (less), the geometry has less
   // (more) of the budget than the search assumed, and the next coarser (finer) level the search
   // considers is coded with the automatic split too; the lower distortion is kept.
   constexpr double kShareTolerance = 0.1;
   if (automatic_split && level_search) {
-    const int base = gridLevelFor(n, 0);
     const int other = r.color_share > kLevelSearchShare + kShareTolerance   ? level - 1
                       : r.color_share < kLevelSearchShare - kShareTolerance ? level + 1
                                                                             : level;
-    if (other != level && other >= std::max(base - 1, 1) && other <= base + 1 &&
-        Icosphere::vertexCount(other) <= kMaxTrialVertices) {
+    if (other != level && searched(other)) {
       keepIfBetter("color split on the next level", options, other);
       coded_levels.push_back(other);
     }
@@ -960,18 +957,18 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
   const int color_grid_level = r.color_level;
   if (automatic_split && level_search && !options.color_level_offset && color_grid_level > level &&
       std::find(coded_levels.begin(), coded_levels.end(), color_grid_level) == coded_levels.end() &&
-      color_grid_level <= gridLevelFor(n, 0) + 1 && Icosphere::vertexCount(color_grid_level) <= kMaxTrialVertices) {
+      searched(color_grid_level)) {
     CompressOptions on_color_grid = options;
     on_color_grid.color_level_offset = 0;
     keepIfBetter("geometry on the colour grid", on_color_grid, color_grid_level);
   }
   if (r.split_color && r.color_level > level) {
     // What the refinement does to the geometry: D2 of the decoded surface against that of the
-    // geometry grid alone (the same file decoded at its level).
+    // geometry grid alone (the same file decoded at its level), on pc_error's normals.
     clock.begin("geometry check", 0.98);
-    Result<double> decoded_d2 = d2Of(prepared.work, *file, -1);
+    Result<double> decoded_d2 = surfaceError(prepared.work, *file, D2Normals::kTransferred);
     if (!decoded_d2.ok()) return decoded_d2.status();
-    Result<double> grid_d2 = d2Of(prepared.work, *file, level);
+    Result<double> grid_d2 = surfaceError(prepared.work, *file, D2Normals::kTransferred, level);
     if (!grid_d2.ok()) return grid_d2.status();
     constexpr double kTiny = 1e-300;  // a perfect grid (a constant-geometry test) does not divide by 0
     r.geometry_d2_loss_db = 10.0 * std::log10(std::max(*decoded_d2, kTiny) / std::max(*grid_d2, kTiny));

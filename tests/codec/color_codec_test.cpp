@@ -301,7 +301,7 @@ TEST(ColorCodec, WhereTheGeometryWouldBeRefinedTheColourGridsOwnLevelIsTriedToo)
     EXPECT_EQ(report.level, 5) << bytes;
     EXPECT_EQ(report.color_level, 5) << bytes;
     EXPECT_FALSE(hasStage(report, "geometry check")) << bytes;  // nothing is refined
-    EXPECT_EQ(report.geometry_d2_loss_db, 0.0);
+    EXPECT_EQ(report.geometry_d2_loss_db, 0.0) << bytes;
     EXPECT_DOUBLE_EQ(report.split_distortion, distortionAtLevelOffset(options, 0)) << bytes;
     EXPECT_LT(report.split_distortion, distortionAtLevelOffset(options, -1)) << bytes;
     EXPECT_DOUBLE_EQ(combinedDistortion(blob(), decodeOrFail(file), options.color_importance), report.split_distortion);
