@@ -396,7 +396,7 @@ py::tuple pyCompress(py::object surfels, py::object positions, py::object normal
                      std::optional<double> bpp, std::optional<std::size_t> bytes, std::optional<double> max_error,
                      bool color, bool joint_color, double color_weight, std::optional<double> color_share,
                      double color_importance, std::optional<int> color_level_offset, std::size_t refs, std::optional<int> level_offset, bool trim_holes,
-                     bool allow_folds, const std::string& frames, double area_warp, py::object sphere,
+                     bool drop_outliers, bool allow_folds, const std::string& frames, double area_warp, py::object sphere,
                      std::optional<int> threads) {
   checkThreads(threads);
   const auto start = std::chrono::steady_clock::now();
@@ -437,6 +437,7 @@ py::tuple pyCompress(py::object surfels, py::object positions, py::object normal
   options.level_offset = level_offset;  // None: chosen per file
   options.mapping.references = refs;
   options.trim_holes = trim_holes;
+  options.drop_outliers = drop_outliers;
   options.allow_folds = allow_folds;
   if (!(area_warp >= 0.0 && area_warp <= 1.0)) throw py::value_error("area_warp must be 0..1 (radians)");
   options.area_warp = area_warp;
@@ -475,6 +476,8 @@ py::tuple pyCompress(py::object surfels, py::object positions, py::object normal
   r["trim_mask_bytes"] = report.trim_mask_bytes;
   r["snapped_vertices"] = report.snapped_vertices;
   r["snap_mask_bytes"] = report.snap_mask_bytes;
+  r["outlier_vertices"] = report.outlier_vertices;
+  r["outlier_mask_bytes"] = report.outlier_mask_bytes;
   r["level_trials"] = report.level_trials;
   r["split_color"] = report.split_color;
   if (report.split_color) {
@@ -483,6 +486,7 @@ py::tuple pyCompress(py::object surfels, py::object positions, py::object normal
     r["geometry_stream_bytes"] = report.geometry_stream_bytes;
     r["color_stream_bytes"] = report.color_stream_bytes;
     r["split_trials"] = report.split_trials;
+    r["split_distortion"] = number(report.split_distortion);
     r["geometry_d2_loss_db"] = number(report.geometry_d2_loss_db);
   }
   r["stages"] = stagesDict(report.stages);
@@ -497,7 +501,7 @@ py::tuple pyCompress(py::object surfels, py::object positions, py::object normal
 }
 
 py::tuple pyDecompress(py::buffer data, std::optional<std::size_t> max_bytes, std::optional<int> level,
-                       std::optional<int> threads) {
+                       bool keep_outliers, std::optional<int> threads) {
   checkThreads(threads);
   const auto start = std::chrono::steady_clock::now();
   const py::buffer_info info = data.request();
@@ -514,6 +518,7 @@ py::tuple pyDecompress(py::buffer data, std::optional<std::size_t> max_bytes, st
     if (*level < 0) throw py::value_error("level: must be non-negative");
     options.level = *level;
   }
+  options.keep_outliers = keep_outliers;
   sw::DecompressReport report;
   sw::DecodedSurface decoded;
   {
@@ -531,6 +536,7 @@ py::tuple pyDecompress(py::buffer data, std::optional<std::size_t> max_bytes, st
   r["complete"] = report.complete;
   r["planes_completed"] = report.planes_completed;
   r["trimmed_vertices"] = report.trimmed_vertices;
+  r["outlier_vertices"] = report.outlier_vertices;
   r["stages"] = stagesDict(report.stages);
   r["ms"] = millisecondsSince(start);
   return py::make_tuple(surfelsToDict(decoded.surfels, &decoded.mesh.triangles), r);
@@ -810,13 +816,13 @@ Cost: O(resolution^2 + count log count).)");
         "normals"_a = py::none(), "colors"_a = py::none(), "radii"_a = py::none(), "bpp"_a = py::none(),
         "bytes"_a = py::none(), "max_error"_a = py::none(), "color"_a = true, "joint_color"_a = false, "color_weight"_a = 0.1,
         "color_share"_a = py::none(), "color_importance"_a = 0.01, "color_level_offset"_a = py::none(), "refs"_a = 100,
-        "level_offset"_a = py::none(), "trim_holes"_a = true, "allow_folds"_a = false, "frames"_a = "auto",
+        "level_offset"_a = py::none(), "trim_holes"_a = true, "drop_outliers"_a = true, "allow_folds"_a = false, "frames"_a = "auto",
         "area_warp"_a = 0.2, "sphere"_a = py::none(), "threads"_a = py::none(),
-        R"(compress(surfels=None, *, positions=None, normals=None, colors=None, radii=None, bpp=None, bytes=None, max_error=None, color=True, joint_color=False, color_weight=0.1, color_share=None, color_importance=0.01, color_level_offset=None, refs=100, level_offset=None, trim_holes=True, allow_folds=False, frames="auto", area_warp=0.2, sphere=None, threads=None) -> (bytes, dict)
+        R"(compress(surfels=None, *, positions=None, normals=None, colors=None, radii=None, bpp=None, bytes=None, max_error=None, color=True, joint_color=False, color_weight=0.1, color_share=None, color_importance=0.01, color_level_offset=None, refs=100, level_offset=None, trim_holes=True, drop_outliers=True, allow_folds=False, frames="auto", area_warp=0.2, sphere=None, threads=None) -> (bytes, dict)
 
 Compresses one connected genus-0 surface to a .sfw stream, byte for byte what `surfelwave compress`
 writes for the same surfels and options (the CLI flag of each option: --bpp, --bytes, --max-error,
---no-color, --color-weight, --refs, --level-offset, --no-trim, --allow-folds, --local-frames/--xyz-details,
+--no-color, --color-weight, --refs, --level-offset, --no-trim, --keep-outliers (drop_outliers=False), --allow-folds, --local-frames/--xyz-details,
 --area-warp).
 The surfels come as a dict or as positions=, normals=, ... arrays; missing normals and radii are estimated.
 Rate, at most one of: bpp (bits per input surfel, header included: a file of floor(bpp * N / 8) bytes),
@@ -831,22 +837,24 @@ sphere: an (N, 3) map from map_to_sphere to reuse.
 Every prefix of the stream decodes (decompress(max_bytes=...)).
 The report has the keys of `compress --json` (surfels_in, level, level_trials, grid_vertices, channels, bytes,
 header_bytes, bits_per_surfel, planes, mapping_error_rms, folded_fraction, resample_fallback,
-local_frames, flipped_grid_fraction, area_warp_steps, area_warp_halvings, area_warp_used, area_spread_before, area_spread_after, trimmed_vertices, trim_mask_bytes, snapped_vertices, snap_mask_bytes, split_color (with it
-color_share, color_level, geometry_stream_bytes, color_stream_bytes, split_trials, geometry_d2_loss_db), stages {stage: ms},
+local_frames, flipped_grid_fraction, area_warp_steps, area_warp_halvings, area_warp_used, area_spread_before, area_spread_after, trimmed_vertices, trim_mask_bytes, snapped_vertices, snap_mask_bytes, outlier_vertices, outlier_mask_bytes, split_color (with it
+color_share, color_level, geometry_stream_bytes, color_stream_bytes, split_trials, split_distortion, geometry_d2_loss_db), stages {stage: ms},
 map_steps {step: ms} (when the map was made here), ms; with
 max_error also e_rms_dbb, max_error_met, rate_search_steps); not peak_rss_mb.
 Raises surfelwave.Error: invalid_argument (fewer than 32 surfels), disconnected, not_genus_0.
 Cost: dominated by the spherical map, O(refs * N log N); seconds for 10^4 surfels.)");
 
   m.def("decompress", &pyDecompress, "data"_a, py::kw_only(), "max_bytes"_a = py::none(), "level"_a = py::none(),
-        "threads"_a = py::none(), R"(decompress(data, *, max_bytes=None, level=None, threads=None) -> (dict, dict)
+        "keep_outliers"_a = false, "threads"_a = py::none(),
+        R"(decompress(data, *, max_bytes=None, level=None, keep_outliers=False, threads=None) -> (dict, dict)
 
 Decodes a .sfw stream or any prefix of one (max_bytes: decode only that many bytes; a shorter prefix
 gives a coarser surface). Gives one surfel per kept grid vertex: positions, normals, radii, colors if
 coded, and "faces", the grid triangles among them (outward). level: the output grid level; above the
-coded one the surface is refined by butterfly subdivision. The report has the keys of
+coded one the surface is refined by butterfly subdivision. keep_outliers: keep the vertices the file's
+outlier mask drops (decoded vertices far off the input). The report has the keys of
 `decompress --json` (surfels_out, surfels_in, coded_level, level, bytes_read, truncated, complete,
-planes_completed, trimmed_vertices, stages, ms). Memory-safe on any bytes: a damaged stream raises
+planes_completed, trimmed_vertices, outlier_vertices, stages, ms). Memory-safe on any bytes: a damaged stream raises
 surfelwave.Error (corrupt_stream, truncated, newer_version, ...). Cost: O(grid vertices).)");
 
   m.def("error", &pyError, "reference"_a, "test"_a, py::kw_only(), "peak"_a = py::none(), "own_normals"_a = false,

@@ -101,6 +101,65 @@ std::vector<uint8_t> farFromSurfels(const SurfelSet& surfels, const PointKdTree&
   return far;
 }
 
+// The outlier mask's choice: of the candidate decoded points, the ones whose removal lowers D2,
+// the larger of its two mean squared plane distances (along the nearest input surfel's normal).
+// Removing a point takes its own term from the decoded-to-input mean and, for each input surfel
+// it is the nearest decoded point to, adds that surfel's step to its next-nearest decoded point to
+// the input-to-decoded mean. The candidates go in order of the sum of the two, and the prefix
+// with the lowest larger mean is chosen (empty if none is below the unmasked one).
+std::vector<uint32_t> outliersByGain(const SurfelSet& surfels, const PointKdTree& surfel_tree,
+                                     const std::vector<Eigen::Vector3d>& decoded, const std::vector<uint8_t>& candidate) {
+  const PointKdTree decoded_tree(decoded);
+  std::vector<double> own(decoded.size(), 0.0);  // the point's squared plane distance
+#pragma omp parallel for schedule(static)
+  for (std::size_t k = 0; k < decoded.size(); ++k) {
+    uint32_t nearest = 0;
+    double d2 = 0.0;
+    surfel_tree.knn(decoded[k], 1, &nearest, &d2);
+    const double plane = surfels.normal[nearest].dot(decoded[k] - surfels.position[nearest]);
+    own[k] = plane * plane;
+  }
+  std::vector<uint32_t> nearest(surfels.size(), UINT32_MAX);
+  std::vector<double> term(surfels.size(), 0.0), step(surfels.size(), 0.0);
+#pragma omp parallel for schedule(static)
+  for (std::size_t i = 0; i < surfels.size(); ++i) {
+    uint32_t index[2];
+    double d2[2];
+    const std::size_t found = decoded_tree.knn(surfels.position[i], 2, index, d2);
+    const double first = surfels.normal[i].dot(surfels.position[i] - decoded[index[0]]);
+    term[i] = first * first;
+    if (found < 2 || !candidate[index[0]]) continue;
+    const double second = surfels.normal[i].dot(surfels.position[i] - decoded[index[1]]);
+    nearest[i] = index[0];
+    step[i] = second * second - first * first;
+  }
+  double to_input = 0.0, to_decoded = 0.0;  // the two sums
+  for (double e : own) to_input += e;
+  for (double e : term) to_decoded += e;
+  std::vector<double> added(decoded.size(), 0.0);  // to the input-to-decoded sum, by removal
+  for (std::size_t i = 0; i < surfels.size(); ++i)
+    if (nearest[i] != UINT32_MAX) added[nearest[i]] += step[i];
+  const double n_decoded = double(decoded.size()), n_input = double(surfels.size());
+  std::vector<uint32_t> order;
+  for (std::size_t k = 0; k < decoded.size(); ++k)
+    if (candidate[k]) order.push_back(uint32_t(k));
+  auto gain = [&](uint32_t k) { return own[k] / n_decoded - added[k] / n_input; };
+  std::stable_sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) { return gain(a) > gain(b); });
+  double best = std::max(to_input / n_decoded, to_decoded / n_input);
+  std::size_t best_count = 0;
+  for (std::size_t count = 1; count <= order.size() && count < decoded.size(); ++count) {
+    to_input -= own[order[count - 1]];
+    to_decoded += added[order[count - 1]];
+    const double d2 = std::max(to_input / (n_decoded - double(count)), to_decoded / n_input);
+    if (d2 < best) {
+      best = d2;
+      best_count = count;
+    }
+  }
+  order.resize(best_count);
+  return order;
+}
+
 // The trim flags of the mask-level vertices: a region is trimmed when most of its vertices are
 // far, or when any is grossly far (one such vertex left in costs more than a region's coverage).
 std::vector<uint8_t> trimFlags(const std::vector<uint8_t>& far, const Icosphere& grid, int mask_level) {
@@ -365,7 +424,8 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
   r.header_bytes = containerHeaderSize(r.channels, split);
   const std::size_t coded_header_bytes = containerHeaderSize(channels);  // of a file of the coded channels alone
   r.trimmed_vertices = r.trim_mask_bytes = r.snapped_vertices = r.snap_mask_bytes = 0;  // a report may be reused
-  std::vector<uint8_t> mask_blocks;  // each mask's size (LEB128), its level, the mask: the hole mask, the snap mask
+  r.outlier_vertices = r.outlier_mask_bytes = 0;
+  std::vector<uint8_t> mask_blocks;  // each mask's size (LEB128), its level, the mask: hole, snap, outlier mask
   std::vector<uint8_t> kept;        // per grid vertex; empty: all kept
   std::vector<uint8_t> trimmed_regions;  // the mask: per vertex of level trim_level
   int trim_level = 0;
@@ -533,8 +593,12 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
     const std::size_t budget = bytes > 0 ? bytes - r.header_bytes - mask_blocks.size() : 0;
     const std::size_t geometry_used =
         budget > 0 ? interleavedCounts(budget, share, geometry.size(), budget).geometry : geometry.size();
-    const std::vector<uint8_t> geometry_file =
-        withMasks(header, std::vector<uint8_t>(geometry.begin(), geometry.begin() + std::ptrdiff_t(geometry_used)));
+    // The geometry file without the outlier mask: a target per kept vertex.
+    ContainerHeader geometry_header = header;
+    geometry_header.flags &= uint8_t(~kFlagOutlierMask);
+    std::vector<uint8_t> geometry_part(mask_blocks.begin(), mask_blocks.end() - std::ptrdiff_t(r.outlier_mask_bytes));
+    geometry_part.insert(geometry_part.end(), geometry.begin(), geometry.begin() + std::ptrdiff_t(geometry_used));
+    const std::vector<uint8_t> geometry_file = writeContainer(geometry_header, geometry_part.data(), geometry_part.size());
     DecompressOptions at_color_level;
     at_color_level.level = color_level;
     Result<DecodedSurface> decoded = decompress(geometry_file.data(), geometry_file.size(), at_color_level);
@@ -617,15 +681,92 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
     bool local_frames = false;
     double color_share = 0.0;
     std::size_t geometry_stream_bytes = 0, color_stream_bytes = 0;
+    int planes = 0;
   };
   auto describe = [&] {
-    return Candidate{(header.flags & kFlagLocalFrames) != 0, r.color_share, r.geometry_stream_bytes, r.color_stream_bytes};
+    return Candidate{(header.flags & kFlagLocalFrames) != 0, r.color_share, r.geometry_stream_bytes, r.color_stream_bytes,
+                     r.planes};
   };
   auto restore = [&](const Candidate& c) {
     transform(c.local_frames);
     r.color_share = c.color_share;
     r.geometry_stream_bytes = c.geometry_stream_bytes;
     r.color_stream_bytes = c.color_stream_bytes;
+    r.planes = c.planes;
+  };
+  // A file's distortion: the D2 MSE in peak² units (the larger direction) and, with split colour,
+  // color_importance × the Y MSE (the larger direction): the automatic split's D.
+  auto distortionOf = [&](const std::vector<uint8_t>& candidate) -> Result<double> {
+    Result<DecodedSurface> decoded = decompress(candidate.data(), candidate.size());
+    if (!decoded.ok()) return decoded.status();
+    Result<PointMetrics> m = pointMetrics(work, decoded->surfels);
+    if (!m.ok()) return m.status();
+    const double d2 = symmetricD2(*m) / (m->peak * m->peak);
+    return split ? d2 + options.color_importance * std::max(m->ref_to_test.y_mse, m->test_to_ref.y_mse) : d2;
+  };
+  // The outlier mask (a departure from the paper, FORMAT.md §3.4). Where the map crushed a part of
+  // the surface, grid edges span it and decoded vertices land far off the surface, and a few of
+  // them dominate D2. The encoder decodes its file; the candidates are the kept vertices farther
+  // than trim_factor × the nearest surfel's radius from every surfel or more than that radius off
+  // its tangent plane, and those whose removal lowers D2 are flagged, most gain first, as many as
+  // a mask of at most 1/32 of the budget holds. The file is then coded again with the mask, and
+  // the decoder drops those vertices.
+  const int surface_level = split ? color_level : level;
+  const std::vector<uint8_t>& surface_kept = split ? color_kept : kept;
+  auto addOutlierMask = [&](const std::vector<uint8_t>& candidate_file) -> Result<bool> {
+    clock.begin("outlier mask", 0.95);
+    Result<DecodedSurface> decoded = decompress(candidate_file.data(), candidate_file.size());
+    if (!decoded.ok()) return decoded.status();
+    const std::vector<Eigen::Vector3d>& positions = decoded->surfels.position;
+    const std::vector<uint8_t> far = farFromSurfels(work, surfel_tree, positions, options.trim_factor, 1.0);
+    const std::vector<uint32_t> chosen = outliersByGain(work, surfel_tree, positions, far);
+    std::vector<std::size_t> vertex_of;  // decoded point → grid vertex
+    vertex_of.reserve(positions.size());
+    for (std::size_t v = 0; v < Icosphere::vertexCount(surface_level); ++v)
+      if (surface_kept.empty() || surface_kept[v]) vertex_of.push_back(v);
+    const std::size_t budget = limit > r.header_bytes + mask_blocks.size() ? limit - r.header_bytes - mask_blocks.size() : 0;
+    for (std::size_t count = chosen.size(); count > 0; count /= 2) {
+      std::vector<uint8_t> flags(Icosphere::vertexCount(surface_level), 0);
+      for (std::size_t k = 0; k < count; ++k) flags[vertex_of[chosen[k]]] = 1;
+      std::vector<uint8_t> block;
+      appendMaskBlock(encodeTrimMask(flags, *Icosphere::get(surface_level), surface_level), surface_level, block);
+      if (limit > 0 && 32 * block.size() > budget) continue;
+      mask_blocks.insert(mask_blocks.end(), block.begin(), block.end());
+      header.flags |= kFlagOutlierMask;
+      r.outlier_vertices = count;
+      r.outlier_mask_bytes = block.size();
+      return true;
+    }
+    return false;
+  };
+  // Codes `current` (of distortion `before`; < 0: not known) again with the outlier mask, `recode`
+  // giving the same file with the masks as they now are, and keeps the result where its
+  // distortion is lower (the mask's bytes come out of the coefficients'); returns the distortion
+  // of the file kept.
+  auto maskOutliers = [&](std::vector<uint8_t>& current, double before, const auto& recode) -> Result<double> {
+    if (!options.drop_outliers) return before;
+    const Candidate unmasked = describe();
+    Result<bool> masked = addOutlierMask(current);
+    if (!masked.ok()) return masked.status();
+    if (!*masked) return before;
+    if (before < 0.0) {
+      Result<double> d = distortionOf(current);
+      if (!d.ok()) return d.status();
+      before = *d;
+    }
+    Result<std::vector<uint8_t>> with_mask = recode();
+    if (!with_mask.ok()) return with_mask.status();
+    Result<double> after = distortionOf(*with_mask);
+    if (!after.ok()) return after.status();
+    if (*after < before) {
+      current = std::move(*with_mask);
+      return *after;
+    }
+    mask_blocks.resize(mask_blocks.size() - r.outlier_mask_bytes);
+    header.flags &= uint8_t(~kFlagOutlierMask);
+    r.outlier_vertices = r.outlier_mask_bytes = 0;
+    restore(unmasked);
+    return before;
   };
   std::vector<uint8_t> file;
   if (options.max_error > 0.0) {
@@ -645,6 +786,7 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
     Result<std::vector<uint8_t>> full_file = encodeAt(0);
     if (!full_file.ok()) return full_file.status();
     file = std::move(*full_file);
+    if (Result<double> d = maskOutliers(file, -1.0, [&] { return encodeAt(0); }); !d.ok()) return d.status();
     Result<double> full_error = errorOf(file);
     if (!full_error.ok()) return full_error.status();
     r.e_rms = *full_error;
@@ -690,13 +832,9 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
       if (Status s = chooseFrames(framesTrial(share)); !s.ok()) return s;
       Result<std::vector<uint8_t>> candidate = splitFile(limit, share, codedStream(budget));
       if (!candidate.ok()) return candidate.status();
-      Result<DecodedSurface> decoded = decompress(candidate->data(), candidate->size());
-      if (!decoded.ok()) return decoded.status();
-      Result<PointMetrics> m = pointMetrics(work, decoded->surfels);
-      if (!m.ok()) return m.status();
-      const double d2 = symmetricD2(*m) / (m->peak * m->peak);
-      const double y = std::max(m->ref_to_test.y_mse, m->test_to_ref.y_mse);
-      distortion[std::size_t(rung)] = d2 + options.color_importance * y;
+      Result<double> d = distortionOf(*candidate);
+      if (!d.ok()) return d.status();
+      distortion[std::size_t(rung)] = *d;
       ++r.split_trials;
       if (best < 0 || distortion[std::size_t(rung)] < distortion[std::size_t(best)]) {
         best = rung;
@@ -714,10 +852,16 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
         if (Status s = trial(rung); !s.ok()) return s;
     }
     restore(kept_report);  // the report describes the file kept, not the last one tried
+    Result<double> d = maskOutliers(file, r.split_distortion, [&] {
+      return splitFile(limit, quantiseShare(kLadder[best]), codedStream(limit - r.header_bytes - mask_blocks.size()));
+    });
+    if (!d.ok()) return d.status();
+    r.split_distortion = *d;
   } else {
     Result<std::vector<uint8_t>> fixed = encodeAt(limit);
     if (!fixed.ok()) return fixed.status();
     file = std::move(*fixed);
+    if (Result<double> d = maskOutliers(file, -1.0, [&] { return encodeAt(limit); }); !d.ok()) return d.status();
   }
   r.local_frames = (header.flags & kFlagLocalFrames) != 0;
   r.stream_bytes = file.size() - r.header_bytes;
@@ -999,8 +1143,9 @@ Result<DecodedSurface> decompress(const uint8_t* data, std::size_t size, const D
   const uint8_t* stream = view->stream;
   std::size_t stream_size = view->stream_available;
   // The masks at the start of the stream: each its size (LEB128), its level, then its flags.
-  // `required` ≥ 0: the only level the mask may have.
-  auto readMask = [&](const char* what, bool finer, int required, int& mask_level) -> Result<std::vector<uint8_t>> {
+  // `required` ≥ 0: the only level the mask may have, `required_name` says which.
+  auto readMask = [&](const char* what, bool finer, int required, const char* required_name,
+                      int& mask_level) -> Result<std::vector<uint8_t>> {
     std::size_t mask_size = 0, used = 0;
     for (int shift = 0;; shift += 7, ++used) {
       if (used >= stream_size) return Status(ErrorCode::kTruncated, std::string("cut inside the ") + what + ", before the first coefficient");
@@ -1013,22 +1158,22 @@ Result<DecodedSurface> decompress(const uint8_t* data, std::size_t size, const D
       return Status(ErrorCode::kTruncated, std::string("cut inside the ") + what + ", before the first coefficient");
     mask_level = stream[used - 1];
     if (required >= 0 && mask_level != required)
-      return Status(ErrorCode::kCorruptStream, std::string(what) + " level " + std::to_string(mask_level) +
-                                                   " is not the colour level " + std::to_string(required));
-    if (finer ? mask_level <= coded_level || mask_level > kMaxLevel : mask_level > coded_level)
+      return Status(ErrorCode::kCorruptStream, std::string(what) + " level " + std::to_string(mask_level) + " is not " +
+                                                   required_name + " " + std::to_string(required));
+    if (required < 0 && (finer ? mask_level <= coded_level || mask_level > kMaxLevel : mask_level > coded_level))
       return Status(ErrorCode::kCorruptStream, std::string(what) + " level " + std::to_string(mask_level) + " is " +
                                                    (finer ? "not finer than" : "finer than") + " the grid level " +
                                                    std::to_string(coded_level));
     Result<std::vector<uint8_t>> mask =
-        decodeTrimMask(stream + used, mask_size, finer ? *Icosphere::get(mask_level) : *coded_grid, mask_level);
+        decodeTrimMask(stream + used, mask_size, mask_level > coded_level ? *Icosphere::get(mask_level) : *coded_grid, mask_level);
     stream += used + mask_size;
     stream_size -= used + mask_size;
     return mask;
   };
-  std::vector<uint8_t> trimmed, snapped;
-  int mask_level = 0, snap_level = 0;
+  std::vector<uint8_t> trimmed, snapped, outliers;
+  int mask_level = 0, snap_level = 0, outlier_level = 0;
   if (header.flags & kFlagTrimMask) {
-    Result<std::vector<uint8_t>> mask = readMask("hole mask", false, -1, mask_level);
+    Result<std::vector<uint8_t>> mask = readMask("hole mask", false, -1, "", mask_level);
     if (!mask.ok()) return mask.status();
     trimmed = std::move(*mask);
   }
@@ -1036,9 +1181,14 @@ Result<DecodedSurface> decompress(const uint8_t* data, std::size_t size, const D
   const int color_level = split ? header.color_level : coded_level;
   if (header.flags & kFlagSnapMask) {
     // (The encoder's geometry-only trial files carry a snap mask too.)
-    Result<std::vector<uint8_t>> mask = readMask("snap mask", true, split ? color_level : -1, snap_level);
+    Result<std::vector<uint8_t>> mask = readMask("snap mask", true, split ? color_level : -1, "the colour level", snap_level);
     if (!mask.ok()) return mask.status();
     snapped = std::move(*mask);
+  }
+  if (header.flags & kFlagOutlierMask) {
+    Result<std::vector<uint8_t>> mask = readMask("outlier mask", false, color_level, "the surface's level", outlier_level);
+    if (!mask.ok()) return mask.status();
+    if (!options.keep_outliers) outliers = std::move(*mask);
   }
   const int level = options.level < 0 ? std::max(coded_level, color_level) : options.level;
   if (level > kMaxLevel)
@@ -1118,10 +1268,17 @@ Result<DecodedSurface> decompress(const uint8_t* data, std::size_t size, const D
   if (!surfels.ok()) return surfels.status();
   out.surfels = std::move(*surfels);
   capRadii(out.surfels.radius);
-  if (!trimmed.empty()) {
-    // Normals and radii come from the whole grid mesh; then the trimmed vertices go.
-    const std::vector<uint8_t> kept = keptVertices(*Icosphere::get(level), mask_level, trimmed);
-    r.trimmed_vertices = keepVertices(kept, out.surfels, out.mesh);
+  if (!trimmed.empty() || !outliers.empty()) {
+    // Normals and radii come from the whole grid mesh; then the trimmed vertices and the outliers
+    // go (those of the outlier mask's level that the decoded level has).
+    std::vector<uint8_t> kept = trimmed.empty() ? std::vector<uint8_t>(v, 1) : keptVertices(*Icosphere::get(level), mask_level, trimmed);
+    r.trimmed_vertices = std::size_t(std::count(kept.begin(), kept.end(), 0));
+    for (std::size_t i = 0; i < std::min(v, outliers.size()); ++i)
+      if (outliers[i] && kept[i]) {
+        kept[i] = 0;
+        ++r.outlier_vertices;
+      }
+    keepVertices(kept, out.surfels, out.mesh);
   }
   clock.finish();
   return out;

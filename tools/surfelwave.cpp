@@ -417,6 +417,7 @@ struct CompressArgs {
   bool no_color = false;
   std::string level_offset = "auto";  // or an integer
   bool no_trim = false;
+  bool keep_outliers = false;
   bool allow_folds = false;
   bool xyz_details = false, local_frames = false;
   double area_warp = 0.2;
@@ -467,6 +468,7 @@ sw::Result<std::vector<uint8_t>> compressToFile(const CompressArgs& a, const sw:
   if (a.level_offset != "auto") options.level_offset = std::stoi(a.level_offset);
   options.mapping.references = a.refs;
   options.trim_holes = !a.no_trim;
+  options.drop_outliers = !a.keep_outliers;
   options.allow_folds = a.allow_folds;
   options.area_warp = a.area_warp;
   options.frames = a.xyz_details     ? sw::DetailFrames::kXyz
@@ -525,6 +527,8 @@ int runCompress(const CompressArgs& a) {
         .add("trim_mask_bytes", report.trim_mask_bytes)
         .add("snapped_vertices", report.snapped_vertices)
         .add("snap_mask_bytes", report.snap_mask_bytes)
+        .add("outlier_vertices", report.outlier_vertices)
+        .add("outlier_mask_bytes", report.outlier_mask_bytes)
         .add("split_color", report.split_color);
     if (report.split_color)
       j.add("color_share", report.color_share)
@@ -532,6 +536,7 @@ int runCompress(const CompressArgs& a) {
           .add("geometry_stream_bytes", report.geometry_stream_bytes)
           .add("color_stream_bytes", report.color_stream_bytes)
           .add("split_trials", report.split_trials)
+          .add("split_distortion", report.split_distortion)
           .add("geometry_d2_loss_db", report.geometry_d2_loss_db);
     j.add("stages", stagesJson(report.stages));
     if (!report.mapping.steps.empty()) j.add("map_steps", stagesJson(report.mapping.steps));
@@ -554,6 +559,7 @@ struct DecompressArgs {
   std::string in, out, mesh_out;
   std::size_t max_bytes = 0;
   int level = -1;
+  bool keep_outliers = false;
 };
 
 int runDecompress(const DecompressArgs& a, const OutputOptions& output) {
@@ -566,6 +572,7 @@ int runDecompress(const DecompressArgs& a, const OutputOptions& output) {
   sw::DecompressOptions options;
   if (a.max_bytes > 0) options.max_bytes = a.max_bytes;
   options.level = a.level;
+  options.keep_outliers = a.keep_outliers;
   sw::DecompressReport report;
   sw::Result<sw::DecodedSurface> decoded =
       sw::decompress(reinterpret_cast<const uint8_t*>(bytes->data()), bytes->size(), options, &report);
@@ -585,6 +592,7 @@ int runDecompress(const DecompressArgs& a, const OutputOptions& output) {
         .add("complete", report.complete)
         .add("planes_completed", report.planes_completed)
         .add("trimmed_vertices", report.trimmed_vertices)
+        .add("outlier_vertices", report.outlier_vertices)
         .add("stages", stagesJson(report.stages))
         .add("ms", ms)
         .add("peak_rss_mb", peakRssMegabytes());
@@ -738,9 +746,10 @@ std::string batchOptionsKey(const CompressArgs& a) {
   char key[384];
   std::snprintf(key, sizeof key,
                 "bpp=%.15g bytes=%zu refs=%zu color_weight=%.15g color=%d joint_color=%d color_share=%.15g "
-                "color_importance=%.15g color_level_offset=%s level_offset=%s trim=%d allow_folds=%d area_warp=%.15g",
+                "color_importance=%.15g color_level_offset=%s level_offset=%s trim=%d outliers=%d allow_folds=%d area_warp=%.15g",
                 a.bpp, a.bytes, a.refs, a.color_weight, !a.no_color, a.joint_color, a.color_share, a.color_importance,
-                a.color_level_offset.c_str(), a.level_offset.c_str(), !a.no_trim, a.allow_folds, a.area_warp);
+                a.color_level_offset.c_str(), a.level_offset.c_str(), !a.no_trim, !a.keep_outliers, a.allow_folds,
+                a.area_warp);
   return key;
 }
 
@@ -1053,6 +1062,8 @@ std::pair<CLI::Option*, CLI::Option*> addCodecFlags(CLI::App* command, CompressA
   command->add_flag("--allow-folds", args.allow_folds,
                     "Code a surface that is not genus 0 (or whose map stays folded) anyway");
   command->add_flag("--no-trim", args.no_trim, "Keep the grid over the input's holes (no hole mask)");
+  command->add_flag("--keep-outliers", args.keep_outliers,
+                    "Send no outlier mask: the decoder keeps the decoded vertices that lie far off the input");
   command
       ->add_option("--area-warp", args.area_warp,
                    "Warp the map before resampling so that the surface area per sphere area evens out over up to "
@@ -1171,6 +1182,8 @@ int main(int argc, char** argv) {
   decompress->add_option("--level", decomp.level, "Output grid level (above the coded level: butterfly refinement)")
       ->check(CLI::Range(0, 10));
   decompress->add_option("--mesh", decomp.mesh_out, "Also write the decoded surface as a triangle mesh .ply");
+  decompress->add_flag("--keep-outliers", decomp.keep_outliers,
+                       "Keep the vertices the file's outlier mask drops (the decoded vertices far off the input)");
   output.addTo(decompress);
 
   ErrorArgs error_args;

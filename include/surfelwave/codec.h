@@ -65,6 +65,12 @@ struct CompressOptions {
   // trim_factor × the nearest surfel's radius from every surfel); the decoder drops them.
   bool trim_holes = true;
   double trim_factor = 2.0;
+  // Send a mask of the decoded vertices that lie far off the input (farther than trim_factor ×
+  // the nearest surfel's radius from every surfel, or more than that radius off its tangent
+  // plane: where the map crushed a part, a grid edge spans it); the decoder drops them. The
+  // encoder decodes its file to find them and codes the file again with the mask, at most 1/32
+  // of the budget.
+  bool drop_outliers = true;
   // A map that stays folded on more than 1 % of the surfels (the surface is probably not genus 0)
   // is refused with kNotGenusZero; this codes it anyway.
   bool allow_folds = false;
@@ -104,6 +110,8 @@ struct CompressReport {
   std::size_t trim_mask_bytes = 0;    // their mask, at the start of the stream
   std::size_t snapped_vertices = 0;   // colour-grid vertices above the grid level that the decoder's
   std::size_t snap_mask_bytes = 0;    // refinement snaps onto an edge end (FORMAT.md §3.3), their mask
+  std::size_t outlier_vertices = 0;   // decoded vertices far off the input that the decoder drops
+  std::size_t outlier_mask_bytes = 0; // (FORMAT.md §3.4), their mask
   std::size_t header_bytes = 0;
   std::size_t stream_bytes = 0;
   std::size_t bytes = 0;
@@ -134,6 +142,7 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
 struct DecompressOptions {
   std::size_t max_bytes = std::numeric_limits<std::size_t>::max();  // decode only this prefix of the file
   int level = -1;  // output grid level; above the coded level the surface is refined by butterfly subdivision
+  bool keep_outliers = false;  // keep the vertices of the outlier mask (FORMAT.md §3.4)
 };
 
 struct DecompressReport {
@@ -147,6 +156,7 @@ struct DecompressReport {
   std::size_t geometry_stream_bytes = 0;  // with split colour: bytes of each stream decoded
   std::size_t color_stream_bytes = 0;
   std::size_t trimmed_vertices = 0;  // grid vertices dropped by the hole mask
+  std::size_t outlier_vertices = 0;  // and by the outlier mask (not counting those the hole mask drops)
   std::vector<StageTime> stages;
 };
 

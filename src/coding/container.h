@@ -15,7 +15,7 @@
 namespace surfelwave {
 
 inline constexpr uint8_t kFormatMajor = 1;
-inline constexpr uint8_t kFormatMinor = 3;  // files without kFlagSnapMask are written as 1.2, without kFlagSplitColor as 1.1
+inline constexpr uint8_t kFormatMinor = 4;  // a file is written as the oldest minor version that has its flags (writeContainer)
 inline constexpr int kMaxLevel = 10;
 inline constexpr int kMaxChannels = 8;
 
@@ -25,7 +25,14 @@ enum ChannelLayout : uint8_t { kLayoutGeometry = 1, kLayoutColor = 2 };
 // kFlagSplitColor (1.2): geometry and colour are two zerotree streams, interleaved (§3.2); the
 // header then carries the colour share and the two stream lengths. kFlagSnapMask (1.3): after the
 // hole mask, a mask of the vertices that geometry refinement above the grid level snaps (§3.3).
-enum ContainerFlags : uint8_t { kFlagTrimMask = 1, kFlagLocalFrames = 2, kFlagSplitColor = 4, kFlagSnapMask = 8 };
+// kFlagOutlierMask (1.4): after those, a mask of the decoded vertices the decoder drops (§3.4).
+enum ContainerFlags : uint8_t {
+  kFlagTrimMask = 1,
+  kFlagLocalFrames = 2,
+  kFlagSplitColor = 4,
+  kFlagSnapMask = 8,
+  kFlagOutlierMask = 16
+};
 
 struct ContainerHeader {
   uint8_t major = kFormatMajor;

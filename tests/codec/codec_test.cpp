@@ -228,6 +228,7 @@ TEST(Codec, AHoleIsTrimmedByTheMaskAndAClosedSurfaceSendsNone) {
   CompressOptions options;
   options.bytes = 3000;
   options.level_offset = 0;  // both files on one grid
+  options.drop_outliers = false;  // it would drop the untrimmed grid's far vertices too
   CompressReport with, without;
   Result<std::vector<uint8_t>> trimmed = compress(open, options, &with);
   ASSERT_TRUE(trimmed.ok()) << trimmed.status().toString();

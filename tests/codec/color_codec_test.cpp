@@ -314,6 +314,7 @@ TEST(ColorCodec, ARefinedSplitFileReportsWhatTheRefinementDoesToD2) {
   CompressOptions options;
   options.bytes = 400;
   options.area_warp = 0.0;
+  options.drop_outliers = false;  // with the outlier mask, level 5 is kept here
   options.sphere = crushedCapMap(blob());
   CompressReport report;
   const std::vector<uint8_t> file = compressOrFail(blob(), options, &report);

@@ -161,12 +161,18 @@ TEST(Container, TheTrimFlagIsKeptAndUnknownFlagsAreRefused) {
   view = readContainer(snap.data(), snap.size());
   ASSERT_TRUE(view.ok()) << view.status().toString();
   EXPECT_EQ(view->header.flags, kFlagTrimMask | kFlagSnapMask);
-  h.flags = 16;
+  h.flags = kFlagTrimMask | kFlagOutlierMask;
+  const std::vector<uint8_t> outliers = writeContainer(h, stream.data(), stream.size());
+  EXPECT_EQ(outliers[5], 4);  // the outlier mask came with version 1.4
+  view = readContainer(outliers.data(), outliers.size());
+  ASSERT_TRUE(view.ok()) << view.status().toString();
+  EXPECT_EQ(view->header.flags, kFlagTrimMask | kFlagOutlierMask);
+  h.flags = 32;
   const std::vector<uint8_t> unknown = writeContainer(h, stream.data(), stream.size());
   Result<ContainerView> refused = readContainer(unknown.data(), unknown.size(), "f.sfw");
   ASSERT_FALSE(refused.ok());
   EXPECT_EQ(refused.status().code(), ErrorCode::kCorruptStream);
-  EXPECT_NE(refused.status().message().find("unknown header flags 16"), std::string::npos) << refused.status().message();
+  EXPECT_NE(refused.status().message().find("unknown header flags 32"), std::string::npos) << refused.status().message();
 }
 
 TEST(Container, ANewerMajorVersionIsRefusedAndANewerMinorIsRead) {
