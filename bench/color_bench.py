@@ -9,6 +9,9 @@ by `surfelwave error` (E_RMS in d_bb units, D2 PSNR, Y and YUV PSNR) and by a co
   D = 3 10^(-D2/10) + lambda 10^(-Y/10)   (D2 MSE / peak^2 + lambda Y MSE / 255^2),
   combined_psnr = 10 log10(1 / D),        lambda = --color-importance.
 Draco (`draco_encoder -point_cloud`, x y z nx ny nz + uchar red green blue, -cl 10) runs at qp 6..12.
+Each auto file's geometry is also checked against the geometry coded alone (--no-color) at the
+same geometry bytes: the file's bytes less its colour stream and the split header's colour fields
+(its masks count as geometry), D2 PSNR side by side (mode geometry-only).
 Writes color.csv, color-y_psnr.png, color-combined_psnr.png and <input>-renders.png (original and
 the auto decodes at 0.5, 1, 4 bpp) into OUT_DIR; a markdown table and the issue's targets go to
 stdout, progress to stderr. A failure of one run is recorded (column `error`) and the bench goes on.
@@ -142,6 +145,8 @@ def main():
                     row['error'] = reason(err)
                     log(f'  {mode:10} {rate:4} bpp: FAILED {row["error"]}')
                 rows.append(row)
+                if mode == 'auto' and not row.get('error') and c.get('split_color'):
+                    rows.append(geometry_only(sw, name, ref, mapped, extra, rate, c, n, a.color_importance, out))
         if not a.no_draco:
             draco(sw, name, ref, v, out, a, rows)
         renders(sw, name, kind, ref, out, rows)
@@ -154,6 +159,27 @@ def main():
         w.writerows(rows)
     plot(rows, modes, out, a.color_importance)
     table(rows, modes, rates)
+
+
+GEOMETRY_HEADER_BYTES = 78  # a geometry-only file's header (docs/FORMAT.md §1)
+
+
+def geometry_only(sw, name, ref, mapped, extra, rate, c, n, importance, out):
+    """The geometry coded alone at the split file c's geometry bytes: all but its colour stream and
+    the split header's colour fields."""
+    nbytes = c['bytes'] - c['color_stream_bytes'] - c['header_bytes'] + GEOMETRY_HEADER_BYTES
+    stem = os.path.join(out, f'{name}-geometry-only-{rate}')
+    row = dict(input=name, surfels=n, mode='geometry-only', bpp_target=rate)
+    try:
+        g = json.loads(run([sw, 'compress', ref, stem + '.sfw', '--bytes', str(nbytes), '--no-color', '--sphere',
+                            mapped, '--json'] + extra))
+        run([sw, 'decompress', stem + '.sfw', stem + '.ply'])
+        row.update(measure(sw, ref, stem + '.ply', n, g['bytes'], importance), compress_ms=g['ms'])
+        log(f'  {"geometry":10} {rate:4} bpp: {g["bytes"]:7} B  D2 {row["d2_psnr"]:.2f} (the auto file\'s geometry bytes)')
+    except RuntimeError as err:
+        row['error'] = reason(err)
+        log(f'  {"geometry":10} {rate:4} bpp: FAILED {row["error"]}')
+    return row
 
 
 def draco(sw, name, ref, v, out, a, rows):
@@ -288,6 +314,16 @@ def table(rows, modes, rates):
             flag = '  <-- auto worse by more than 0.3 dB' if diff < -0.3 else ''
             print(f"- {name} {rate:g} bpp: auto {auto['combined_psnr']:.2f} dB, best split {mode} {best:.2f} dB, "
                   f'difference {diff:+.2f} dB{flag}')
+    print('\n### auto against the geometry coded alone at its geometry bytes (D2 PSNR)\n')
+    for name in inputs:
+        for rate in rates:
+            auto, alone = find(name, 'auto', rate), find(name, 'geometry-only', rate)
+            if not auto or not alone or auto.get('error') or alone.get('error'):
+                continue
+            diff = auto['d2_psnr'] - alone['d2_psnr']
+            verdict = 'no worse' if diff >= 0 else 'WORSE'
+            print(f"- {name} {rate:g} bpp: auto D2 {auto['d2_psnr']:.2f} dB, geometry alone ({alone['bytes']} B) "
+                  f"{alone['d2_psnr']:.2f} dB, difference {diff:+.2f} dB: {verdict}")
     if failures:
         print('\n### Failures\n')
         for r in failures:

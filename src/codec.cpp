@@ -696,13 +696,16 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
   };
   // A file's distortion: the D2 MSE in peak² units (the larger direction) and, with split colour,
   // color_importance × the Y MSE (the larger direction): the automatic split's D.
-  auto distortionOf = [&](const std::vector<uint8_t>& candidate) -> Result<double> {
-    Result<DecodedSurface> decoded = decompress(candidate.data(), candidate.size());
-    if (!decoded.ok()) return decoded.status();
-    Result<PointMetrics> m = pointMetrics(work, decoded->surfels);
+  auto distortionOfSurface = [&](const SurfelSet& decoded) -> Result<double> {
+    Result<PointMetrics> m = pointMetrics(work, decoded);
     if (!m.ok()) return m.status();
     const double d2 = symmetricD2(*m) / (m->peak * m->peak);
     return split ? d2 + options.color_importance * std::max(m->ref_to_test.y_mse, m->test_to_ref.y_mse) : d2;
+  };
+  auto distortionOf = [&](const std::vector<uint8_t>& candidate) -> Result<double> {
+    Result<DecodedSurface> decoded = decompress(candidate.data(), candidate.size());
+    if (!decoded.ok()) return decoded.status();
+    return distortionOfSurface(decoded->surfels);
   };
   // The outlier mask (a departure from the paper, FORMAT.md §3.4). Where the map crushed a part of
   // the surface, grid edges span it and decoded vertices land far off the surface, and a few of
@@ -713,24 +716,22 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
   // the decoder drops those vertices.
   const int surface_level = split ? color_level : level;
   const std::vector<uint8_t>& surface_kept = split ? color_kept : kept;
-  auto addOutlierMask = [&](const std::vector<uint8_t>& candidate_file) -> Result<bool> {
-    clock.begin("outlier mask", 0.95);
-    Result<DecodedSurface> decoded = decompress(candidate_file.data(), candidate_file.size());
-    if (!decoded.ok()) return decoded.status();
-    const std::vector<Eigen::Vector3d>& positions = decoded->surfels.position;
+  auto addOutlierMask = [&](const std::vector<Eigen::Vector3d>& positions, std::size_t file_bytes) {
     const std::vector<uint8_t> far = farFromSurfels(work, surfel_tree, positions, options.trim_factor, 1.0);
     const std::vector<uint32_t> chosen = outliersByGain(work, surfel_tree, positions, far);
     std::vector<std::size_t> vertex_of;  // decoded point → grid vertex
     vertex_of.reserve(positions.size());
     for (std::size_t v = 0; v < Icosphere::vertexCount(surface_level); ++v)
       if (surface_kept.empty() || surface_kept[v]) vertex_of.push_back(v);
-    const std::size_t budget = limit > r.header_bytes + mask_blocks.size() ? limit - r.header_bytes - mask_blocks.size() : 0;
+    // Without a limit (max_error codes the full file first), the budget is the file's.
+    const std::size_t bytes = limit > 0 ? limit : file_bytes;
+    const std::size_t budget = bytes > r.header_bytes + mask_blocks.size() ? bytes - r.header_bytes - mask_blocks.size() : 0;
     for (std::size_t count = chosen.size(); count > 0; count /= 2) {
       std::vector<uint8_t> flags(Icosphere::vertexCount(surface_level), 0);
       for (std::size_t k = 0; k < count; ++k) flags[vertex_of[chosen[k]]] = 1;
       std::vector<uint8_t> block;
       appendMaskBlock(encodeTrimMask(flags, *Icosphere::get(surface_level), surface_level), surface_level, block);
-      if (limit > 0 && 32 * block.size() > budget) continue;
+      if (32 * block.size() > budget) continue;
       mask_blocks.insert(mask_blocks.end(), block.begin(), block.end());
       header.flags |= kFlagOutlierMask;
       r.outlier_vertices = count;
@@ -745,12 +746,13 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
   // of the file kept.
   auto maskOutliers = [&](std::vector<uint8_t>& current, double before, const auto& recode) -> Result<double> {
     if (!options.drop_outliers) return before;
+    clock.begin("outlier mask", 0.95);
     const Candidate unmasked = describe();
-    Result<bool> masked = addOutlierMask(current);
-    if (!masked.ok()) return masked.status();
-    if (!*masked) return before;
+    Result<DecodedSurface> decoded = decompress(current.data(), current.size());
+    if (!decoded.ok()) return decoded.status();
+    if (!addOutlierMask(decoded->surfels.position, current.size())) return before;
     if (before < 0.0) {
-      Result<double> d = distortionOf(current);
+      Result<double> d = distortionOfSurface(decoded->surfels);
       if (!d.ok()) return d.status();
       before = *d;
     }

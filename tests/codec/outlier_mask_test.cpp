@@ -1,6 +1,7 @@
 // The outlier mask (FORMAT.md §3.4): decoded vertices far off the input, flagged by the encoder
 // from its own decoded file and dropped by the decoder.
 #include <gtest/gtest.h>
+#include <omp.h>
 
 #include "blob_fixture.h"
 #include "coding/container.h"
@@ -42,14 +43,19 @@ double d2Mse(const SurfelSet& decoded) {
   return std::max(m->ref_to_test.d2_mse, m->test_to_ref.d2_mse) / (m->peak * m->peak);
 }
 
-TEST(OutlierMask, TheDecoderDropsTheFlaggedVerticesAndD2Falls) {
-  CompressOptions options = mismappedOptions();
-  CompressReport with, without;
+// The file with the outlier mask allowed and the file without it.
+std::pair<Result<std::vector<uint8_t>>, Result<std::vector<uint8_t>>> withAndWithoutMask(CompressOptions options,
+                                                                                        CompressReport& with,
+                                                                                        CompressReport& without) {
   Result<std::vector<uint8_t>> masked = compress(blob(), options, &with);
-  ASSERT_TRUE(masked.ok()) << masked.status().toString();
   options.drop_outliers = false;
-  Result<std::vector<uint8_t>> unmasked = compress(blob(), options, &without);
-  ASSERT_TRUE(unmasked.ok());
+  return {std::move(masked), compress(blob(), options, &without)};
+}
+
+TEST(OutlierMask, TheDecoderDropsTheFlaggedVerticesAndD2Falls) {
+  CompressReport with, without;
+  const auto [masked, unmasked] = withAndWithoutMask(mismappedOptions(), with, without);
+  ASSERT_TRUE(masked.ok() && unmasked.ok()) << masked.status().toString();
   ASSERT_GT(with.outlier_vertices, 0u);
   EXPECT_GT(with.outlier_mask_bytes, 0u);
   EXPECT_LE(32 * with.outlier_mask_bytes, 3000 - with.header_bytes);
@@ -126,11 +132,8 @@ TEST(OutlierMask, InASplitFileTheMaskIsOnTheColourGrid) {
   options.level_offset = -1;
   options.color_level_offset = 1;
   CompressReport with, without;
-  Result<std::vector<uint8_t>> masked = compress(blob(), options, &with);
-  ASSERT_TRUE(masked.ok()) << masked.status().toString();
-  options.drop_outliers = false;
-  Result<std::vector<uint8_t>> unmasked = compress(blob(), options, &without);
-  ASSERT_TRUE(unmasked.ok());
+  const auto [masked, unmasked] = withAndWithoutMask(options, with, without);
+  ASSERT_TRUE(masked.ok() && unmasked.ok()) << masked.status().toString();
   ASSERT_EQ(with.level, 4);
   ASSERT_EQ(with.color_level, 5);
   ASSERT_GT(with.outlier_vertices, 0u);
@@ -147,6 +150,19 @@ TEST(OutlierMask, InASplitFileTheMaskIsOnTheColourGrid) {
            options.color_importance * std::max(m.ref_to_test.y_mse, m.test_to_ref.y_mse);
   };
   EXPECT_LT(distortion(*a), distortion(*b));
+}
+
+TEST(OutlierMask, SameBytesWithOneAndTwoThreads) {
+  const int threads = omp_get_max_threads();
+  CompressReport report;
+  omp_set_num_threads(1);
+  Result<std::vector<uint8_t>> one = compress(blob(), mismappedOptions(), &report);
+  omp_set_num_threads(2);
+  Result<std::vector<uint8_t>> two = compress(blob(), mismappedOptions());
+  omp_set_num_threads(threads);
+  ASSERT_TRUE(one.ok() && two.ok());
+  EXPECT_GT(report.outlier_vertices, 0u);
+  EXPECT_EQ(*one, *two);
 }
 
 TEST(OutlierMask, AWellMappedSurfaceSendsNone) {
