@@ -9,9 +9,11 @@ by `surfelwave error` (E_RMS in d_bb units, D2 PSNR, Y and YUV PSNR) and by a co
   D = 3 10^(-D2/10) + lambda 10^(-Y/10)   (D2 MSE / peak^2 + lambda Y MSE / 255^2),
   combined_psnr = 10 log10(1 / D),        lambda = --color-importance.
 Draco (`draco_encoder -point_cloud`, x y z nx ny nz + uchar red green blue, -cl 10) runs at qp 6..12.
-Each auto file's geometry is also checked against the geometry coded alone (--no-color) at the
-same geometry bytes: the file's bytes less its colour stream and the split header's colour fields
-(its masks count as geometry), D2 PSNR side by side (mode geometry-only).
+Each auto file's geometry is also checked against the geometry coded alone (--no-color), D2 PSNR
+side by side, at two sizes: the file's bytes less its colour stream and the split header's colour
+fields, so that all its masks count as geometry (mode geometry-only), and the geometry-only header,
+the hole mask and the geometry stream alone (mode geometry-stream: the snap and outlier masks,
+which serve the refinement to the colour grid, not counted).
 Writes color.csv, color-y_psnr.png, color-combined_psnr.png and <input>-renders.png (original and
 the auto decodes at 0.5, 1, 4 bpp) into OUT_DIR; a markdown table and the issue's targets go to
 stdout, progress to stderr. A failure of one run is recorded (column `error`) and the bench goes on.
@@ -146,7 +148,10 @@ def main():
                     log(f'  {mode:10} {rate:4} bpp: FAILED {row["error"]}')
                 rows.append(row)
                 if mode == 'auto' and not row.get('error') and c.get('split_color'):
-                    rows.append(geometry_only(sw, name, ref, mapped, extra, rate, c, n, a.color_importance, out))
+                    for kind, nbytes in (('geometry-only', c['bytes'] - c['color_stream_bytes'] - c['header_bytes']),
+                                         ('geometry-stream', c['trim_mask_bytes'] + c['geometry_stream_bytes'])):
+                        rows.append(geometry_only(sw, name, ref, mapped, extra, rate, kind,
+                                                  nbytes + GEOMETRY_HEADER_BYTES, n, a.color_importance, out))
         if not a.no_draco:
             draco(sw, name, ref, v, out, a, rows)
         renders(sw, name, kind, ref, out, rows)
@@ -164,21 +169,19 @@ def main():
 GEOMETRY_HEADER_BYTES = 78  # a geometry-only file's header (docs/FORMAT.md §1)
 
 
-def geometry_only(sw, name, ref, mapped, extra, rate, c, n, importance, out):
-    """The geometry coded alone at the split file c's geometry bytes: all but its colour stream and
-    the split header's colour fields."""
-    nbytes = c['bytes'] - c['color_stream_bytes'] - c['header_bytes'] + GEOMETRY_HEADER_BYTES
-    stem = os.path.join(out, f'{name}-geometry-only-{rate}')
-    row = dict(input=name, surfels=n, mode='geometry-only', bpp_target=rate)
+def geometry_only(sw, name, ref, mapped, extra, rate, kind, nbytes, n, importance, out):
+    """The geometry coded alone in nbytes bytes (row mode `kind`)."""
+    stem = os.path.join(out, f'{name}-{kind}-{rate}')
+    row = dict(input=name, surfels=n, mode=kind, bpp_target=rate)
     try:
         g = json.loads(run([sw, 'compress', ref, stem + '.sfw', '--bytes', str(nbytes), '--no-color', '--sphere',
                             mapped, '--json'] + extra))
         run([sw, 'decompress', stem + '.sfw', stem + '.ply'])
         row.update(measure(sw, ref, stem + '.ply', n, g['bytes'], importance), compress_ms=g['ms'])
-        log(f'  {"geometry":10} {rate:4} bpp: {g["bytes"]:7} B  D2 {row["d2_psnr"]:.2f} (the auto file\'s geometry bytes)')
+        log(f'  {kind:10} {rate:4} bpp: {g["bytes"]:7} B  D2 {row["d2_psnr"]:.2f} (the geometry alone)')
     except RuntimeError as err:
         row['error'] = reason(err)
-        log(f'  {"geometry":10} {rate:4} bpp: FAILED {row["error"]}')
+        log(f'  {kind:10} {rate:4} bpp: FAILED {row["error"]}')
     return row
 
 
@@ -314,16 +317,18 @@ def table(rows, modes, rates):
             flag = '  <-- auto worse by more than 0.3 dB' if diff < -0.3 else ''
             print(f"- {name} {rate:g} bpp: auto {auto['combined_psnr']:.2f} dB, best split {mode} {best:.2f} dB, "
                   f'difference {diff:+.2f} dB{flag}')
-    print('\n### auto against the geometry coded alone at its geometry bytes (D2 PSNR)\n')
-    for name in inputs:
-        for rate in rates:
-            auto, alone = find(name, 'auto', rate), find(name, 'geometry-only', rate)
-            if not auto or not alone or auto.get('error') or alone.get('error'):
-                continue
-            diff = auto['d2_psnr'] - alone['d2_psnr']
-            verdict = 'no worse' if diff >= 0 else 'WORSE'
-            print(f"- {name} {rate:g} bpp: auto D2 {auto['d2_psnr']:.2f} dB, geometry alone ({alone['bytes']} B) "
-                  f"{alone['d2_psnr']:.2f} dB, difference {diff:+.2f} dB: {verdict}")
+    for kind, title in (('geometry-only', 'all but the colour stream and the colour header fields'),
+                        ('geometry-stream', 'the geometry stream and the hole mask, with a geometry header')):
+        print(f'\n### auto against the geometry coded alone in {title} (D2 PSNR)\n')
+        for name in inputs:
+            for rate in rates:
+                auto, alone = find(name, 'auto', rate), find(name, kind, rate)
+                if not auto or not alone or auto.get('error') or alone.get('error'):
+                    continue
+                diff = auto['d2_psnr'] - alone['d2_psnr']
+                verdict = 'no worse' if diff >= 0 else 'WORSE'
+                print(f"- {name} {rate:g} bpp: auto D2 {auto['d2_psnr']:.2f} dB, geometry alone ({alone['bytes']} B) "
+                      f"{alone['d2_psnr']:.2f} dB, difference {diff:+.2f} dB: {verdict}")
     if failures:
         print('\n### Failures\n')
         for r in failures:
