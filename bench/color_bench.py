@@ -148,9 +148,9 @@ def main():
                     log(f'  {mode:10} {rate:4} bpp: FAILED {row["error"]}')
                 rows.append(row)
                 if mode == 'auto' and not row.get('error') and c.get('split_color'):
-                    for kind, nbytes in (('geometry-only', c['bytes'] - c['color_stream_bytes'] - c['header_bytes']),
-                                         ('geometry-stream', c['trim_mask_bytes'] + c['geometry_stream_bytes'])):
-                        rows.append(geometry_only(sw, name, ref, mapped, extra, rate, kind,
+                    for alone, nbytes in (('geometry-only', c['bytes'] - c['color_stream_bytes'] - c['header_bytes']),
+                                          ('geometry-stream', c['trim_mask_bytes'] + c['geometry_stream_bytes'])):
+                        rows.append(geometry_only(sw, name, ref, mapped, extra, rate, alone,
                                                   nbytes + GEOMETRY_HEADER_BYTES, n, a.color_importance, out))
         if not a.no_draco:
             draco(sw, name, ref, v, out, a, rows)
