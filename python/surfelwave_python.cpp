@@ -533,6 +533,7 @@ py::tuple pyDecompress(py::buffer data, std::optional<std::size_t> max_bytes, st
   r["level"] = report.level;
   r["bytes_read"] = report.bytes_read;
   r["truncated"] = report.truncated;
+  r["masks_cut"] = report.masks_cut;
   r["complete"] = report.complete;
   r["planes_completed"] = report.planes_completed;
   r["trimmed_vertices"] = report.trimmed_vertices;
@@ -853,8 +854,8 @@ gives a coarser surface). Gives one surfel per kept grid vertex: positions, norm
 coded, and "faces", the grid triangles among them (outward). level: the output grid level; above the
 coded one the surface is refined by butterfly subdivision. keep_outliers: keep the vertices the file's
 outlier mask drops (decoded vertices far off the input). The report has the keys of
-`decompress --json` (surfels_out, surfels_in, coded_level, level, bytes_read, truncated, complete,
-planes_completed, trimmed_vertices, outlier_vertices, stages, ms). Memory-safe on any bytes: a damaged stream raises
+`decompress --json` (surfels_out, surfels_in, coded_level, level, bytes_read, truncated, masks_cut,
+complete, planes_completed, trimmed_vertices, outlier_vertices, stages, ms). Memory-safe on any bytes: a damaged stream raises
 surfelwave.Error (corrupt_stream, truncated, newer_version, ...). Cost: O(grid vertices).)");
 
   m.def("error", &pyError, "reference"_a, "test"_a, py::kw_only(), "peak"_a = py::none(), "own_normals"_a = false,

@@ -327,8 +327,13 @@ Eigen::MatrixXd synthesise(Eigen::MatrixXd coded, int coded_level, int level, bo
   return signal;
 }
 
-// A mask block at the start of the stream (FORMAT.md §3.1, §3.3): its size (LEB128), its level,
-// its flags; decompress reads it back with readMask.
+// A mask block, at the start of the stream or deferred (FORMAT.md §3.1, §3.5): its size (LEB128),
+// its level, its flags; decompress reads it back with readMask.
+// The deferred masks follow the first kDeferral × their size coefficient bytes: a prefix holds
+// them only where they are at most a fifth of it, and a shorter one, which would gain less from
+// them than they cost, decodes without them.
+constexpr std::size_t kDeferral = 4;
+
 void appendMaskBlock(const std::vector<uint8_t>& mask, int level, std::vector<uint8_t>& blocks) {
   for (std::size_t rest = mask.size();; rest >>= 7) {
     blocks.push_back(uint8_t((rest & 0x7F) | (rest > 0x7F ? 0x80 : 0)));
@@ -425,7 +430,11 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
   const std::size_t coded_header_bytes = containerHeaderSize(channels);  // of a file of the coded channels alone
   r.trimmed_vertices = r.trim_mask_bytes = r.snapped_vertices = r.snap_mask_bytes = 0;  // a report may be reused
   r.outlier_vertices = r.outlier_mask_bytes = 0;
-  std::vector<uint8_t> mask_blocks;  // each mask's size (LEB128), its level, the mask: hole, snap, outlier mask
+  // Each mask as its size (LEB128), its level, the mask: the hole mask at the stream's start, the
+  // snap and outlier masks deferred behind the first coefficients (FORMAT.md §3.5), so that a
+  // prefix too short to gain from them decodes without them.
+  std::vector<uint8_t> front_blocks, deferred_blocks;
+  auto maskBytes = [&] { return front_blocks.size() + deferred_blocks.size() + (deferred_blocks.empty() ? 0 : 4); };
   std::vector<uint8_t> kept;        // per grid vertex; empty: all kept
   std::vector<uint8_t> trimmed_regions;  // the mask: per vertex of level trim_level
   int trim_level = 0;
@@ -440,7 +449,7 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
       if (std::find(trimmed.begin(), trimmed.end(), 1) == trimmed.end()) continue;
       const std::vector<uint8_t> mask = encodeTrimMask(trimmed, *grid, mask_level);
       if (limit > 0 && mask.size() * std::size_t(share) > budget) continue;
-      appendMaskBlock(mask, mask_level, mask_blocks);
+      appendMaskBlock(mask, mask_level, front_blocks);
       kept = keptVertices(*grid, mask_level, trimmed);
       trimmed_regions = trimmed;
       trim_level = mask_level;
@@ -498,12 +507,11 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
     const std::vector<uint8_t> mask =
         count > 0 ? encodeTrimMask(snapped, *Icosphere::get(color_level), color_level) : std::vector<uint8_t>{};
     // At most an eighth of the budget: else the refinement is left as it is.
-    const std::size_t budget = limit > r.header_bytes + mask_blocks.size() ? limit - r.header_bytes - mask_blocks.size() : 0;
+    const std::size_t budget = limit > r.header_bytes + maskBytes() ? limit - r.header_bytes - maskBytes() : 0;
     if (count > 0 && (limit == 0 || 8 * mask.size() <= budget)) {
       r.snapped_vertices = count;
-      const std::size_t before = mask_blocks.size();
-      appendMaskBlock(mask, color_level, mask_blocks);
-      r.snap_mask_bytes = mask_blocks.size() - before;
+      appendMaskBlock(mask, color_level, deferred_blocks);
+      r.snap_mask_bytes = deferred_blocks.size();
     } else if (count > 0 && !kept.empty()) {
       // The decoder will not snap: the trimmed vertices' colour targets are refined as it refines.
       refined.bottomRows(refined.rows() - signal->rows()).setZero();
@@ -544,17 +552,31 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
   transform(options.frames != DetailFrames::kXyz);
 
   clock.begin("code", 0.9);
-  if (limit > 0 && limit <= r.header_bytes + mask_blocks.size() + 2 * kZerotreeHeaderBytes)
+  if (limit > 0 && limit <= r.header_bytes + maskBytes() + 2 * kZerotreeHeaderBytes)
     return Status(ErrorCode::kInvalidArgument, "compress: a budget of " + std::to_string(limit) +
                                                    " bytes does not hold the " + std::to_string(r.header_bytes) +
                                                    "-byte header and the streams' first bytes");
-  r.trim_mask_bytes = mask_blocks.size() - r.snap_mask_bytes;
+  r.trim_mask_bytes = front_blocks.size();
   if (r.trim_mask_bytes > 0) header.flags |= kFlagTrimMask;
   if (r.snap_mask_bytes > 0) header.flags |= kFlagSnapMask;
   const CoefficientTree tree = buildCoefficientTree(*grid);
-  auto withMasks = [&](const ContainerHeader& h, const std::vector<uint8_t>& coefficient_stream) {
-    std::vector<uint8_t> stream = mask_blocks;
-    stream.insert(stream.end(), coefficient_stream.begin(), coefficient_stream.end());
+  // The file of header `h`: the hole mask, then `coefficient_stream` with the deferred masks after
+  // its first P = kDeferral × their size bytes (P as u32 before the coefficients); without the
+  // outlier mask (the last deferred block) when `outlier_mask` is false.
+  auto withMasks = [&](ContainerHeader h, const std::vector<uint8_t>& coefficient_stream, bool outlier_mask = true) {
+    std::vector<uint8_t> stream = front_blocks;
+    if (!outlier_mask) h.flags &= uint8_t(~kFlagOutlierMask);
+    const std::size_t deferred = deferred_blocks.size() - (outlier_mask ? 0 : r.outlier_mask_bytes);
+    h.flags = uint8_t(deferred > 0 ? h.flags | kFlagDeferredMasks : h.flags & ~kFlagDeferredMasks);
+    if (deferred == 0) {
+      stream.insert(stream.end(), coefficient_stream.begin(), coefficient_stream.end());
+      return writeContainer(h, stream.data(), stream.size());
+    }
+    const std::size_t p = std::min(coefficient_stream.size(), kDeferral * deferred);
+    for (int k = 0; k < 4; ++k) stream.push_back(uint8_t(p >> (8 * k)));
+    stream.insert(stream.end(), coefficient_stream.begin(), coefficient_stream.begin() + std::ptrdiff_t(p));
+    stream.insert(stream.end(), deferred_blocks.begin(), deferred_blocks.begin() + std::ptrdiff_t(deferred));
+    stream.insert(stream.end(), coefficient_stream.begin() + std::ptrdiff_t(p), coefficient_stream.end());
     return writeContainer(h, stream.data(), stream.size());
   };
   // The coded channels' stream in at most `budget` bytes (0: down to the precision).
@@ -569,7 +591,7 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
   };
   // A file of the coded channels alone, of at most `bytes` bytes (0: no limit).
   auto codedFile = [&](std::size_t bytes) {
-    const std::size_t overhead = coded_header_bytes + mask_blocks.size();
+    const std::size_t overhead = coded_header_bytes + maskBytes();
     return withMasks(header, codedStream(bytes > 0 ? std::max(bytes, overhead + 8) - overhead : 0));
   };
 
@@ -590,15 +612,12 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
   }
   const double color_precision = (0.25 / 255.0) * std::sqrt(48.0 * M_PI / double(color_vertices));
   auto splitFile = [&](std::size_t bytes, uint16_t share, const std::vector<uint8_t>& geometry) -> Result<std::vector<uint8_t>> {
-    const std::size_t budget = bytes > 0 ? bytes - r.header_bytes - mask_blocks.size() : 0;
+    const std::size_t budget = bytes > 0 ? bytes - r.header_bytes - maskBytes() : 0;
     const std::size_t geometry_used =
         budget > 0 ? interleavedCounts(budget, share, geometry.size(), budget).geometry : geometry.size();
     // The geometry file without the outlier mask: a target per kept vertex.
-    ContainerHeader geometry_header = header;
-    geometry_header.flags &= uint8_t(~kFlagOutlierMask);
-    std::vector<uint8_t> geometry_part(mask_blocks.begin(), mask_blocks.end() - std::ptrdiff_t(r.outlier_mask_bytes));
-    geometry_part.insert(geometry_part.end(), geometry.begin(), geometry.begin() + std::ptrdiff_t(geometry_used));
-    const std::vector<uint8_t> geometry_file = writeContainer(geometry_header, geometry_part.data(), geometry_part.size());
+    const std::vector<uint8_t> geometry_file =
+        withMasks(header, std::vector<uint8_t>(geometry.begin(), geometry.begin() + std::ptrdiff_t(geometry_used)), false);
     DecompressOptions at_color_level;
     at_color_level.level = color_level;
     Result<DecodedSurface> decoded = decompress(geometry_file.data(), geometry_file.size(), at_color_level);
@@ -648,7 +667,7 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
   // The file of at most `bytes` bytes (0: down to the precision), split with the fixed share.
   auto encodeAt = [&](std::size_t bytes) -> Result<std::vector<uint8_t>> {
     if (!split) return codedFile(bytes);
-    return splitFile(bytes, fixed_share, codedStream(bytes > 0 ? bytes - r.header_bytes - mask_blocks.size() : 0));
+    return splitFile(bytes, fixed_share, codedStream(bytes > 0 ? bytes - r.header_bytes - maskBytes() : 0));
   };
 
   // Local frames gain where the map is good and lose where a crushed part makes the decoder's
@@ -668,10 +687,10 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
   // The trial size: the rate (for max_error 1 bit per surfel); with split colour, the geometry's
   // part of it at that share.
   auto framesTrial = [&](uint16_t share) {
-    const std::size_t trial = limit > 0 ? limit : std::max(r.header_bytes + mask_blocks.size() + 64, n / 8);
+    const std::size_t trial = limit > 0 ? limit : std::max(r.header_bytes + maskBytes() + 64, n / 8);
     if (!split) return trial;
-    return coded_header_bytes + mask_blocks.size() +
-           std::size_t(double(trial - r.header_bytes - mask_blocks.size()) * (1.0 - shareOf(share)));
+    return coded_header_bytes + maskBytes() +
+           std::size_t(double(trial - r.header_bytes - maskBytes()) * (1.0 - shareOf(share)));
   };
   const bool automatic_split = split && options.color_share < 0.0 && limit > 0 && !(options.max_error > 0.0);
   if (!automatic_split)
@@ -725,14 +744,14 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
       if (surface_kept.empty() || surface_kept[v]) vertex_of.push_back(v);
     // Without a limit (max_error codes the full file first), the budget is the file's.
     const std::size_t bytes = limit > 0 ? limit : file_bytes;
-    const std::size_t budget = bytes > r.header_bytes + mask_blocks.size() ? bytes - r.header_bytes - mask_blocks.size() : 0;
+    const std::size_t budget = bytes > r.header_bytes + maskBytes() ? bytes - r.header_bytes - maskBytes() : 0;
     for (std::size_t count = chosen.size(); count > 0; count /= 2) {
       std::vector<uint8_t> flags(Icosphere::vertexCount(surface_level), 0);
       for (std::size_t k = 0; k < count; ++k) flags[vertex_of[chosen[k]]] = 1;
       std::vector<uint8_t> block;
       appendMaskBlock(encodeTrimMask(flags, *Icosphere::get(surface_level), surface_level), surface_level, block);
       if (32 * block.size() > budget) continue;
-      mask_blocks.insert(mask_blocks.end(), block.begin(), block.end());
+      deferred_blocks.insert(deferred_blocks.end(), block.begin(), block.end());
       header.flags |= kFlagOutlierMask;
       r.outlier_vertices = count;
       r.outlier_mask_bytes = block.size();
@@ -764,7 +783,7 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
       current = std::move(*with_mask);
       return *after;
     }
-    mask_blocks.resize(mask_blocks.size() - r.outlier_mask_bytes);
+    deferred_blocks.resize(deferred_blocks.size() - r.outlier_mask_bytes);
     header.flags &= uint8_t(~kFlagOutlierMask);
     r.outlier_vertices = r.outlier_mask_bytes = 0;
     restore(unmasked);
@@ -794,7 +813,7 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
     r.e_rms = *full_error;
     r.max_error_met = *full_error <= options.max_error;
     if (r.max_error_met) {
-      std::size_t hi = file.size(), lo = r.header_bytes + mask_blocks.size() + 2 * kZerotreeHeaderBytes + 8;
+      std::size_t hi = file.size(), lo = r.header_bytes + maskBytes() + 2 * kZerotreeHeaderBytes + 8;
       std::vector<uint8_t> best = std::move(file);
       Candidate kept_report = describe();
       while (hi > lo + std::max<std::size_t>(1, lo / 100)) {
@@ -820,7 +839,7 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
     // The automatic split: a local search on a ladder of shares from the three fixed ones. Each
     // candidate is the file --color-share would give (frames chosen at its geometry's size).
     clock.begin("color split", 0.92);
-    const std::size_t budget = limit - r.header_bytes - mask_blocks.size();
+    const std::size_t budget = limit - r.header_bytes - maskBytes();
     static constexpr double kLadder[] = {0.02, 0.03, 0.05, 0.07, 0.1, 0.14, 0.18, 0.25, 0.3,
                                          0.35, 0.42, 0.5,  0.6,  0.7, 0.8, 0.9};
     constexpr int kRungs = int(sizeof kLadder / sizeof kLadder[0]);
@@ -855,7 +874,7 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
     }
     restore(kept_report);  // the report describes the file kept, not the last one tried
     Result<double> d = maskOutliers(file, r.split_distortion, [&] {
-      return splitFile(limit, quantiseShare(kLadder[best]), codedStream(limit - r.header_bytes - mask_blocks.size()));
+      return splitFile(limit, quantiseShare(kLadder[best]), codedStream(limit - r.header_bytes - maskBytes()));
     });
     if (!d.ok()) return d.status();
     r.split_distortion = *d;
@@ -1144,10 +1163,11 @@ Result<DecodedSurface> decompress(const uint8_t* data, std::size_t size, const D
   const std::shared_ptr<const Icosphere> coded_grid = Icosphere::get(coded_level);
   const uint8_t* stream = view->stream;
   std::size_t stream_size = view->stream_available;
-  // The masks at the start of the stream: each its size (LEB128), its level, then its flags.
-  // `required` ≥ 0: the only level the mask may have, `required_name` says which.
-  auto readMask = [&](const char* what, bool finer, int required, const char* required_name,
-                      int& mask_level) -> Result<std::vector<uint8_t>> {
+  // A mask at `stream`: its size (LEB128), its level, its flags; `stream` and `stream_size` then
+  // describe the bytes after it. `required` ≥ 0: the only
+  // level the mask may have, `required_name` says which.
+  auto readMask = [&](const uint8_t*& stream, std::size_t& stream_size, const char* what, bool finer, int required,
+                      const char* required_name, int& mask_level) -> Result<std::vector<uint8_t>> {
     std::size_t mask_size = 0, used = 0;
     for (int shift = 0;; shift += 7, ++used) {
       if (used >= stream_size) return Status(ErrorCode::kTruncated, std::string("cut inside the ") + what + ", before the first coefficient");
@@ -1175,22 +1195,53 @@ Result<DecodedSurface> decompress(const uint8_t* data, std::size_t size, const D
   std::vector<uint8_t> trimmed, snapped, outliers;
   int mask_level = 0, snap_level = 0, outlier_level = 0;
   if (header.flags & kFlagTrimMask) {
-    Result<std::vector<uint8_t>> mask = readMask("hole mask", false, -1, "", mask_level);
+    Result<std::vector<uint8_t>> mask = readMask(stream, stream_size, "hole mask", false, -1, "", mask_level);
     if (!mask.ok()) return mask.status();
     trimmed = std::move(*mask);
   }
   const bool split = (header.flags & kFlagSplitColor) != 0;
   const int color_level = split ? header.color_level : coded_level;
-  if (header.flags & kFlagSnapMask) {
-    // (The encoder's geometry-only trial files carry a snap mask too.)
-    Result<std::vector<uint8_t>> mask = readMask("snap mask", true, split ? color_level : -1, "the colour level", snap_level);
-    if (!mask.ok()) return mask.status();
-    snapped = std::move(*mask);
-  }
-  if (header.flags & kFlagOutlierMask) {
-    Result<std::vector<uint8_t>> mask = readMask("outlier mask", false, color_level, "the surface's level", outlier_level);
-    if (!mask.ok()) return mask.status();
-    if (!options.keep_outliers) outliers = std::move(*mask);
+  // The snap and outlier masks follow the hole mask (versions 1.3, 1.4) or, deferred (1.5), the
+  // first P coefficient bytes; a prefix that ends before they do decodes those P bytes without them.
+  std::vector<uint8_t> joined;  // deferred: the coefficient bytes on both sides of the masks
+  auto readLaterMasks = [&](const uint8_t*& at, std::size_t& left) -> Status {
+    if (header.flags & kFlagSnapMask) {
+      // (The encoder's geometry-only trial files carry a snap mask too.)
+      Result<std::vector<uint8_t>> mask =
+          readMask(at, left, "snap mask", true, split ? color_level : -1, "the colour level", snap_level);
+      if (!mask.ok()) return mask.status();
+      snapped = std::move(*mask);
+    }
+    if (header.flags & kFlagOutlierMask) {
+      Result<std::vector<uint8_t>> mask = readMask(at, left, "outlier mask", false, color_level, "the surface's level", outlier_level);
+      if (!mask.ok()) return mask.status();
+      if (!options.keep_outliers) outliers = std::move(*mask);
+    }
+    return Status();
+  };
+  if (header.flags & kFlagDeferredMasks) {
+    if (stream_size < 4) return Status(ErrorCode::kTruncated, "cut before the first coefficient (inside the masks' offset)");
+    const std::size_t p = std::size_t(stream[0]) | std::size_t(stream[1]) << 8 | std::size_t(stream[2]) << 16 |
+                          std::size_t(stream[3]) << 24;
+    stream += 4;
+    stream_size -= 4;
+    const uint8_t* at = stream + std::min(p, stream_size);
+    std::size_t left = stream_size - std::min(p, stream_size);
+    Status masks = p <= stream_size ? readLaterMasks(at, left) : Status(ErrorCode::kTruncated, "");
+    if (!masks.ok() && masks.code() != ErrorCode::kTruncated) return masks;
+    r.masks_cut = !masks.ok();
+    if (r.masks_cut) {
+      snapped.clear();
+      outliers.clear();
+      stream_size = std::min(p, stream_size);
+    } else {
+      joined.assign(stream, stream + p);
+      joined.insert(joined.end(), at, at + left);
+      stream = joined.data();
+      stream_size = joined.size();
+    }
+  } else if (Status masks = readLaterMasks(stream, stream_size); !masks.ok()) {
+    return masks;
   }
   const int level = options.level < 0 ? std::max(coded_level, color_level) : options.level;
   if (level > kMaxLevel)

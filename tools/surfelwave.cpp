@@ -589,6 +589,7 @@ int runDecompress(const DecompressArgs& a, const OutputOptions& output) {
         .add("level", report.level)
         .add("bytes_read", report.bytes_read)
         .add("truncated", report.truncated)
+        .add("masks_cut", report.masks_cut)
         .add("complete", report.complete)
         .add("planes_completed", report.planes_completed)
         .add("trimmed_vertices", report.trimmed_vertices)
@@ -599,7 +600,10 @@ int runDecompress(const DecompressArgs& a, const OutputOptions& output) {
     std::printf("%s\n", j.str().c_str());
   } else {
     std::fprintf(stderr, "surfelwave: decoded %zu bytes%s -> %zu surfels (level %d) in %.0f ms\n", report.bytes_read,
-                 report.truncated ? " (a cut stream: coarser surface)" : "", decoded->surfels.size(), report.level, ms);
+                 report.truncated     ? " (a cut stream: coarser surface)"
+                 : report.masks_cut ? " (cut before its snap and outlier masks)"
+                                      : "",
+                 decoded->surfels.size(), report.level, ms);
   }
   return 0;
 }

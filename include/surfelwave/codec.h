@@ -68,8 +68,9 @@ struct CompressOptions {
   // Send a mask of the decoded vertices that lie far off the input (farther than trim_factor ×
   // the nearest surfel's radius from every surfel, or more than that radius off its tangent
   // plane: where the map crushed a part, a grid edge spans it); the decoder drops them. The
-  // encoder decodes its file to find them and codes the file again with the mask, at most 1/32
-  // of the budget.
+  // encoder decodes its file, flags those of them whose removal lowers D2 (most gain first, in a
+  // mask of at most 1/32 of the budget), codes the file again with the mask and keeps that file
+  // only where its distortion (D2, plus the weighted Y MSE with split colour) is lower.
   bool drop_outliers = true;
   // A map that stays folded on more than 1 % of the surfels (the surface is probably not genus 0)
   // is refused with kNotGenusZero; this codes it anyway.
@@ -151,6 +152,7 @@ struct DecompressReport {
   std::size_t surfels_in = 0;       // of the original input, as the header says
   std::size_t bytes_read = 0;       // of the file, header included
   bool truncated = false;           // the stream was cut: a coarser surface, the checksum not verified
+  bool masks_cut = false;           // cut before its deferred snap and outlier masks end: decoded without them
   bool complete = false;            // every coded bit-plane was decoded
   int planes_completed = 0;
   std::size_t geometry_stream_bytes = 0;  // with split colour: bytes of each stream decoded

@@ -15,7 +15,7 @@
 namespace surfelwave {
 
 inline constexpr uint8_t kFormatMajor = 1;
-inline constexpr uint8_t kFormatMinor = 4;  // a file is written as the oldest minor version that has its flags (writeContainer)
+inline constexpr uint8_t kFormatMinor = 5;  // a file is written as the oldest minor version that has its flags (writeContainer)
 inline constexpr int kMaxLevel = 10;
 inline constexpr int kMaxChannels = 8;
 
@@ -26,12 +26,15 @@ enum ChannelLayout : uint8_t { kLayoutGeometry = 1, kLayoutColor = 2 };
 // header then carries the colour share and the two stream lengths. kFlagSnapMask (1.3): after the
 // hole mask, a mask of the vertices that geometry refinement above the grid level snaps (§3.3).
 // kFlagOutlierMask (1.4): after those, a mask of the decoded vertices the decoder drops (§3.4).
+// kFlagDeferredMasks (1.5): the snap and outlier masks follow the first P coefficient bytes
+// instead (§3.5), so that a shorter prefix decodes without them.
 enum ContainerFlags : uint8_t {
   kFlagTrimMask = 1,
   kFlagLocalFrames = 2,
   kFlagSplitColor = 4,
   kFlagSnapMask = 8,
-  kFlagOutlierMask = 16
+  kFlagOutlierMask = 16,
+  kFlagDeferredMasks = 32
 };
 
 struct ContainerHeader {

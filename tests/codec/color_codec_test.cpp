@@ -217,16 +217,18 @@ TEST(ColorCodec, AFinerColourGridSnapsTheVerticesTheButterflyPutsOffTheSurface) 
   const SurfelSet fine = decodeOrFail(fine_file);
   EXPECT_EQ(coarse_report.snapped_vertices, 0u);
   EXPECT_GT(fine_report.snapped_vertices, 0u);
-  EXPECT_EQ(fine_file[5], 3);  // version 1.3
+  EXPECT_EQ(fine_file[5], 5);  // version 1.5: the snap mask is deferred
   ASSERT_EQ(fine.size(), 40962u);
   const double coarse_far = farthestFromTangentPlanes(blob(), coarse), fine_far = farthestFromTangentPlanes(blob(), fine);
   // Unsnapped, the butterfly put a point 0.20 off the surface here (0.034 on the coarse grid).
   EXPECT_LT(fine_far, 1.5 * coarse_far);
-  // The mask's level is the colour level (the blob is closed: the snap mask opens the stream).
+  // The mask's level is the colour level (the blob is closed: the masks' offset P opens the
+  // stream, and the snap mask follows P coefficient bytes).
   Result<ContainerView> view = readContainer(fine_file.data(), fine_file.size());
   ASSERT_TRUE(view.ok());
+  ASSERT_TRUE(view->header.flags & kFlagDeferredMasks);
   std::vector<uint8_t> stream(view->stream, view->stream + view->stream_available);
-  std::size_t at = 0;
+  std::size_t at = 4 + (std::size_t(stream[0]) | std::size_t(stream[1]) << 8 | std::size_t(stream[2]) << 16);
   while (stream[at] & 0x80) ++at;
   ASSERT_EQ(stream[at + 1], 6);
   stream[at + 1] = 7;

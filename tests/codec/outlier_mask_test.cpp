@@ -62,7 +62,7 @@ TEST(OutlierMask, TheDecoderDropsTheFlaggedVerticesAndD2Falls) {
   EXPECT_EQ(without.outlier_vertices, 0u);
   EXPECT_EQ(masked->size(), 3000u);  // the mask's bytes come out of the coefficients'
   EXPECT_EQ(unmasked->size(), 3000u);
-  EXPECT_EQ((*masked)[5], 4);  // version 1.4
+  EXPECT_EQ((*masked)[5], 5);  // version 1.5: the mask is deferred
   EXPECT_EQ((*masked)[15] & kFlagOutlierMask, kFlagOutlierMask);
   EXPECT_EQ((*unmasked)[15] & kFlagOutlierMask, 0);
   EXPECT_EQ(without.level, with.level);
@@ -90,14 +90,50 @@ TEST(OutlierMask, PrefixesAndOtherLevelsDecodeAndAWrongMaskLevelIsRefused) {
   Result<std::vector<uint8_t>> file = compress(blob(), mismappedOptions(), &with);
   ASSERT_TRUE(file.ok()) << file.status().toString();
   ASSERT_GT(with.outlier_vertices, 0u);
-  // A prefix keeps the mask (it precedes the coefficients) and drops the same vertices.
-  for (std::size_t bytes : {std::size_t(1000), std::size_t(2000)}) {
-    DecompressReport report;
-    Result<DecodedSurface> prefix = decode(std::vector<uint8_t>(file->begin(), file->begin() + std::ptrdiff_t(bytes)),
-                                           false, -1, &report);
-    ASSERT_TRUE(prefix.ok()) << bytes << ": " << prefix.status().toString();
-    EXPECT_TRUE(report.truncated);
-    EXPECT_EQ(report.outlier_vertices, with.outlier_vertices) << bytes;
+  // The mask is deferred: it follows the first P = 4 × its size coefficient bytes (P as u32 first).
+  Result<ContainerView> view = readContainer(file->data(), file->size());
+  ASSERT_TRUE(view.ok());
+  ASSERT_EQ(view->header.flags & (kFlagTrimMask | kFlagSnapMask | kFlagDeferredMasks), kFlagDeferredMasks);
+  const uint8_t* stream = view->stream;
+  const std::size_t p = std::size_t(stream[0]) | std::size_t(stream[1]) << 8 | std::size_t(stream[2]) << 16 |
+                        std::size_t(stream[3]) << 24;
+  ASSERT_EQ(p, 4 * with.outlier_mask_bytes);
+  const std::size_t header_bytes = std::size_t(stream - file->data()), masks_at = header_bytes + 4 + p;
+  const std::size_t masks_end = masks_at + with.outlier_mask_bytes;
+  auto decodePrefix = [&](std::size_t bytes, DecompressReport& report) {
+    return decode(std::vector<uint8_t>(file->begin(), file->begin() + std::ptrdiff_t(bytes)), false, -1, &report);
+  };
+  // A prefix that holds the mask drops the file's outliers; one that ends before the mask does
+  // not, and one cut inside it decodes the P bytes before it, as the prefix that ends there.
+  DecompressReport holds, before, inside;
+  Result<DecodedSurface> holding = decodePrefix(masks_end + 50, holds);
+  Result<DecodedSurface> ending = decodePrefix(masks_at, before);
+  Result<DecodedSurface> cut = decodePrefix(masks_end - 1, inside);
+  ASSERT_TRUE(holding.ok() && ending.ok() && cut.ok()) << cut.status().toString();
+  EXPECT_TRUE(holds.truncated && before.truncated && inside.truncated);
+  EXPECT_FALSE(holds.masks_cut);
+  EXPECT_EQ(holds.outlier_vertices, with.outlier_vertices);
+  EXPECT_TRUE(before.masks_cut && inside.masks_cut);
+  EXPECT_EQ(before.outlier_vertices + inside.outlier_vertices, 0u);
+  ASSERT_EQ(ending->surfels.size(), Icosphere::vertexCount(with.level));
+  ASSERT_EQ(cut->surfels.size(), ending->surfels.size());
+  for (std::size_t i = 0; i < cut->surfels.size(); ++i) ASSERT_EQ(cut->surfels.position[i], ending->surfels.position[i]) << i;
+  DecompressReport shorter;
+  ASSERT_TRUE(decodePrefix(header_bytes + 4 + p / 2, shorter).ok());
+  EXPECT_TRUE(shorter.masks_cut);
+  // Version 1.4's layout (the mask first, then all the coefficients) decodes to the same surface.
+  {
+    std::vector<uint8_t> front(stream + 4 + p, stream + 4 + p + with.outlier_mask_bytes);
+    front.insert(front.end(), stream + 4, stream + 4 + p);
+    front.insert(front.end(), stream + 4 + p + with.outlier_mask_bytes, stream + view->stream_available);
+    ContainerHeader legacy_header = view->header;
+    legacy_header.flags &= uint8_t(~kFlagDeferredMasks);
+    const std::vector<uint8_t> legacy = writeContainer(legacy_header, front.data(), front.size());
+    ASSERT_EQ(legacy[5], 4);
+    Result<DecodedSurface> now = decode(*file), then = decode(legacy);
+    ASSERT_TRUE(now.ok() && then.ok()) << then.status().toString();
+    ASSERT_EQ(then->surfels.size(), now->surfels.size());
+    for (std::size_t i = 0; i < now->surfels.size(); ++i) ASSERT_EQ(then->surfels.position[i], now->surfels.position[i]) << i;
   }
   // Below the mask's level, the flags of the vertices that level has apply; above, the new
   // vertices are kept.
@@ -107,16 +143,13 @@ TEST(OutlierMask, PrefixesAndOtherLevelsDecodeAndAWrongMaskLevelIsRefused) {
   EXPECT_LE(coarse.outlier_vertices, with.outlier_vertices);
   EXPECT_EQ(fine.outlier_vertices, with.outlier_vertices);
 
-  // The mask's level is the decoded surface's (the blob is closed: the outlier mask opens the stream).
-  Result<ContainerView> view = readContainer(file->data(), file->size());
-  ASSERT_TRUE(view.ok());
-  ASSERT_EQ(view->header.flags & (kFlagTrimMask | kFlagSnapMask), 0);
-  std::vector<uint8_t> stream(view->stream, view->stream + view->stream_available);
-  std::size_t at = 0;
-  while (stream[at] & 0x80) ++at;
-  ASSERT_EQ(stream[at + 1], with.level);
-  stream[at + 1] = uint8_t(with.level + 1);
-  const std::vector<uint8_t> wrong_level = writeContainer(view->header, stream.data(), stream.size());
+  // The mask's level is the decoded surface's.
+  std::vector<uint8_t> rewritten(stream, stream + view->stream_available);
+  std::size_t at = 4 + p;
+  while (rewritten[at] & 0x80) ++at;
+  ASSERT_EQ(rewritten[at + 1], with.level);
+  rewritten[at + 1] = uint8_t(with.level + 1);
+  const std::vector<uint8_t> wrong_level = writeContainer(view->header, rewritten.data(), rewritten.size());
   Result<DecodedSurface> refused = decode(wrong_level);
   ASSERT_FALSE(refused.ok());
   EXPECT_EQ(refused.status().code(), ErrorCode::kCorruptStream);

@@ -155,24 +155,39 @@ TEST(Container, TheTrimFlagIsKeptAndUnknownFlagsAreRefused) {
   Result<ContainerView> view = readContainer(file.data(), file.size());
   ASSERT_TRUE(view.ok()) << view.status().toString();
   EXPECT_EQ(view->header.flags, kFlagTrimMask);
-  h.flags = kFlagTrimMask | kFlagSnapMask;
-  const std::vector<uint8_t> snap = writeContainer(h, stream.data(), stream.size());
-  EXPECT_EQ(snap[5], 3);  // the snap mask came with version 1.3
-  view = readContainer(snap.data(), snap.size());
-  ASSERT_TRUE(view.ok()) << view.status().toString();
-  EXPECT_EQ(view->header.flags, kFlagTrimMask | kFlagSnapMask);
-  h.flags = kFlagTrimMask | kFlagOutlierMask;
-  const std::vector<uint8_t> outliers = writeContainer(h, stream.data(), stream.size());
-  EXPECT_EQ(outliers[5], 4);  // the outlier mask came with version 1.4
-  view = readContainer(outliers.data(), outliers.size());
-  ASSERT_TRUE(view.ok()) << view.status().toString();
-  EXPECT_EQ(view->header.flags, kFlagTrimMask | kFlagOutlierMask);
-  h.flags = 32;
+  // Each mask came with a minor version, which the writer sets when the flag is used.
+  for (const auto& [flag, minor] : {std::pair{uint8_t(kFlagSnapMask), 3}, std::pair{uint8_t(kFlagOutlierMask), 4}}) {
+    h.flags = uint8_t(kFlagTrimMask | flag);
+    const std::vector<uint8_t> masked = writeContainer(h, stream.data(), stream.size());
+    EXPECT_EQ(masked[5], minor) << "flag " << int(flag);
+    view = readContainer(masked.data(), masked.size());
+    ASSERT_TRUE(view.ok()) << view.status().toString();
+    EXPECT_EQ(view->header.flags, kFlagTrimMask | flag);
+  }
+  h.flags = 64;
   const std::vector<uint8_t> unknown = writeContainer(h, stream.data(), stream.size());
   Result<ContainerView> refused = readContainer(unknown.data(), unknown.size(), "f.sfw");
   ASSERT_FALSE(refused.ok());
   EXPECT_EQ(refused.status().code(), ErrorCode::kCorruptStream);
-  EXPECT_NE(refused.status().message().find("unknown header flags 32"), std::string::npos) << refused.status().message();
+  EXPECT_NE(refused.status().message().find("unknown header flags 64"), std::string::npos) << refused.status().message();
+}
+
+TEST(Container, DeferredMasksAreVersion1_5AndNeedAMask) {
+  const std::vector<uint8_t> stream = someStream();
+  ContainerHeader h = sixChannelHeader();
+  h.flags = kFlagOutlierMask | kFlagDeferredMasks;
+  const std::vector<uint8_t> file = writeContainer(h, stream.data(), stream.size());
+  EXPECT_EQ(file[5], 5);  // deferred masks came with version 1.5
+  Result<ContainerView> view = readContainer(file.data(), file.size());
+  ASSERT_TRUE(view.ok()) << view.status().toString();
+  EXPECT_EQ(view->header.flags, kFlagOutlierMask | kFlagDeferredMasks);
+  h.flags = kFlagDeferredMasks;  // nothing to defer
+  const std::vector<uint8_t> alone = writeContainer(h, stream.data(), stream.size());
+  Result<ContainerView> refused = readContainer(alone.data(), alone.size(), "f.sfw");
+  ASSERT_FALSE(refused.ok());
+  EXPECT_EQ(refused.status().code(), ErrorCode::kCorruptStream);
+  EXPECT_NE(refused.status().message().find("deferred masks without a snap or outlier mask"), std::string::npos)
+      << refused.status().message();
 }
 
 TEST(Container, ANewerMajorVersionIsRefusedAndANewerMinorIsRead) {
