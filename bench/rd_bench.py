@@ -11,6 +11,11 @@ and one PNG per metric (E_RMS and D2 PSNR against bits per surfel) into OUT_DIR.
 
 The map is computed once per model (`surfelwave map`) and reused (`compress --sphere`); its time is
 reported in the CSV as map_ms. Progress goes to stderr.
+
+The embedding check (issue 6: a K-byte prefix of a larger stream against a file compressed at K
+bytes): each model's file at the highest rate is cut at every lower rate's file size and decoded
+(`decompress --max-bytes K`); its rows have codec `surfelwave-prefix`, and a second table gives the
+differences with the grid level each file chose (`--no-prefix` skips it).
 """
 import argparse, csv, json, os, shlex, subprocess, sys, time
 
@@ -94,13 +99,14 @@ def main():
     ap.add_argument('--models', default=','.join(MODELS))
     ap.add_argument('--rates', default=','.join(str(r) for r in RATES))
     ap.add_argument('--no-draco', action='store_true')
+    ap.add_argument('--no-prefix', action='store_true', help='skip the embedding check')
     ap.add_argument('--compress-args', default='', help='extra flags for every `surfelwave compress`, e.g. "--area-warp 0"')
     a = ap.parse_args()
     sw = os.path.join(a.build, 'surfelwave')
     out = a.out or os.path.join(a.build, 'rd')
     os.makedirs(out, exist_ok=True)
     rates = [float(r) for r in a.rates.split(',')]
-    rows = []
+    rows, prefixes = [], []
     for name in a.models.split(','):
         src = os.path.join(DATA, MODELS[name])
         ref = os.path.join(out, f'{name}.ply')
@@ -109,6 +115,7 @@ def main():
         start = time.time()
         mapped = os.path.join(out, f'{name}-map.ply')
         map_report = json.loads(run([sw, 'map', ref, '--out', mapped, '--json']))
+        coded = {}  # rate: (file, compress report)
         print(f'{name}: {n} surfels, map {map_report["ms"]:.0f} ms, folded {map_report["folded_fraction"]}',
               file=sys.stderr)
         for rate in rates:
@@ -130,8 +137,34 @@ def main():
                              bpp=8 * c['bytes'] / n, e_rms_dbb=e['e_rms_dbb'], d1_psnr=e['d1_psnr'],
                              d2_psnr=e['d2_psnr'], hausdorff_dbb=e['hausdorff_dbb'],
                              encode_ms=c['ms'], decode_ms=d['ms'], map_ms=map_report['ms']))
+            coded[rate] = (sfw, c)
             print(f'  surfelwave {rate:5} bpp: {c["bytes"]:6} B  E_RMS {e["e_rms_dbb"]:.3e}  D2 {e["d2_psnr"]:.2f} dB',
                   file=sys.stderr)
+        if not a.no_prefix and len(coded) > 1:
+            top = max(coded)
+            top_sfw, top_c = coded[top]
+            for rate, (_, c) in sorted(coded.items()):
+                if rate == top:
+                    continue
+                dec = os.path.join(out, f'{name}-{top}-prefix-{c["bytes"]}-dec.ply')
+                entry = dict(model=name, rate=rate, bytes=c['bytes'], level=c['level'],
+                             outliers=c.get('outlier_vertices', 0), top=top, top_level=top_c['level'],
+                             top_outliers=top_c.get('outlier_vertices', 0))
+                try:
+                    d = json.loads(run([sw, 'decompress', top_sfw, dec, '--max-bytes', str(c['bytes']), '--json']))
+                except RuntimeError as err:  # a prefix without the header and the hole mask
+                    reason = str(err).splitlines()[-1].split(': ')[-1]
+                    prefixes.append(dict(entry, failed=reason))
+                    print(f'  prefix of {top} bpp at {c["bytes"]:6} B: does not decode: {reason}', file=sys.stderr)
+                    continue
+                e = error(sw, ref, dec)
+                rows.append(dict(model=name, codec='surfelwave-prefix', setting=rate, surfels=n, bytes=c['bytes'],
+                                 bpp=8 * c['bytes'] / n, e_rms_dbb=e['e_rms_dbb'], d1_psnr=e['d1_psnr'],
+                                 d2_psnr=e['d2_psnr'], hausdorff_dbb=e['hausdorff_dbb'], encode_ms='',
+                                 decode_ms=d['ms'], map_ms=''))
+                prefixes.append(dict(entry, e_rms_dbb=e['e_rms_dbb'], d2_psnr=e['d2_psnr']))
+                print(f'  prefix of {top} bpp at {c["bytes"]:6} B: E_RMS {e["e_rms_dbb"]:.3e}  D2 {e["d2_psnr"]:.2f} dB',
+                      file=sys.stderr)
         if a.no_draco:
             continue
         positions = os.path.join(out, f'{name}-xyz.ply')
@@ -158,6 +191,8 @@ def main():
         w.writerows(rows)
     plot(rows, out)
     table(rows)
+    if prefixes:
+        prefix_table(rows, prefixes)
 
 
 def plot(rows, out):
@@ -168,7 +203,7 @@ def plot(rows, out):
     for metric, label, log in (('e_rms_dbb', 'E_RMS (d_bb units)', True), ('d2_psnr', 'D2 PSNR (dB)', False)):
         fig, axes = plt.subplots(1, len(models), figsize=(4 * len(models), 3.6), squeeze=False)
         for ax, model in zip(axes[0], models):
-            for codec, style in (('surfelwave', 'o-'), ('draco', 's--')):
+            for codec, style in (('surfelwave', 'o-'), ('surfelwave-prefix', 'x:'), ('draco', 's--')):
                 pts = sorted((r['bpp'], r[metric]) for r in rows if r['model'] == model and r['codec'] == codec)
                 if pts:
                     ax.plot([p[0] for p in pts], [p[1] for p in pts], style, label=codec, markersize=4)
@@ -191,6 +226,26 @@ def table(rows):
     for r in rows:
         print(f"| {r['model']} | {r['codec']} | {r['setting']} | {r['bytes']} | {r['bpp']:.3f} | "
               f"{r['e_rms_dbb']:.3e} | {r['d2_psnr']:.2f} | {r['d1_psnr']:.2f} |")
+
+
+
+def prefix_table(rows, prefixes):
+    """The prefix of the highest rate's file against the file compressed at the prefix's size."""
+    own = {(r['model'], r['setting']): r for r in rows if r['codec'] == 'surfelwave'}
+    print()
+    print('| model | bpp | bytes | level (own / top file) | outliers (own / top) | E_RMS own | E_RMS prefix | '
+          'D2 own | D2 prefix | D2 prefix − own (dB) |')
+    print('|---|---|---|---|---|---|---|---|---|---|')
+    for p in prefixes:
+        r = own[(p['model'], p['rate'])]
+        if 'failed' in p:
+            print(f"| {p['model']} | {p['rate']} | {p['bytes']} | {p['level']} / {p['top_level']} | "
+                  f"{p['outliers']} / {p['top_outliers']} | {r['e_rms_dbb']:.3e} | — | {r['d2_psnr']:.2f} | — | "
+                  f"does not decode: {p['failed']} |")
+            continue
+        print(f"| {p['model']} | {p['rate']} | {p['bytes']} | {p['level']} / {p['top_level']} | "
+              f"{p['outliers']} / {p['top_outliers']} | {r['e_rms_dbb']:.3e} | {p['e_rms_dbb']:.3e} | "
+              f"{r['d2_psnr']:.2f} | {p['d2_psnr']:.2f} | {p['d2_psnr'] - r['d2_psnr']:+.2f} |")
 
 
 if __name__ == '__main__':
