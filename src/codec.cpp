@@ -1164,8 +1164,8 @@ Result<DecodedSurface> decompress(const uint8_t* data, std::size_t size, const D
   const uint8_t* stream = view->stream;
   std::size_t stream_size = view->stream_available;
   // A mask at `stream`: its size (LEB128), its level, its flags; `stream` and `stream_size` then
-  // describe the bytes after it. `required` ≥ 0: the only
-  // level the mask may have, `required_name` says which.
+  // describe the bytes after it. `required` ≥ 0: the only level the mask may have,
+  // `required_name` says which.
   auto readMask = [&](const uint8_t*& stream, std::size_t& stream_size, const char* what, bool finer, int required,
                       const char* required_name, int& mask_level) -> Result<std::vector<uint8_t>> {
     std::size_t mask_size = 0, used = 0;
@@ -1230,6 +1230,9 @@ Result<DecodedSurface> decompress(const uint8_t* data, std::size_t size, const D
     Status masks = p <= stream_size ? readLaterMasks(at, left) : Status(ErrorCode::kTruncated, "");
     if (!masks.ok() && masks.code() != ErrorCode::kTruncated) return masks;
     r.masks_cut = !masks.ok();
+    if (r.masks_cut && !view->truncated)
+      return Status(ErrorCode::kCorruptStream, "the deferred masks after coefficient byte " + std::to_string(p) +
+                                                   " do not fit in the " + std::to_string(stream_size) + "-byte stream");
     if (r.masks_cut) {
       snapped.clear();
       outliers.clear();

@@ -143,6 +143,14 @@ TEST(OutlierMask, PrefixesAndOtherLevelsDecodeAndAWrongMaskLevelIsRefused) {
   EXPECT_LE(coarse.outlier_vertices, with.outlier_vertices);
   EXPECT_EQ(fine.outlier_vertices, with.outlier_vertices);
 
+  // A whole file whose masks do not fit behind P is refused (a prefix would decode without them).
+  std::vector<uint8_t> far_p(stream, stream + view->stream_available);
+  far_p[2] = 0x7F;
+  const std::vector<uint8_t> misplaced = writeContainer(view->header, far_p.data(), far_p.size());
+  Result<DecodedSurface> refused_p = decode(misplaced);
+  ASSERT_FALSE(refused_p.ok());
+  EXPECT_EQ(refused_p.status().code(), ErrorCode::kCorruptStream);
+  EXPECT_NE(refused_p.status().message().find("do not fit"), std::string::npos) << refused_p.status().message();
   // The mask's level is the decoded surface's.
   std::vector<uint8_t> rewritten(stream, stream + view->stream_available);
   std::size_t at = 4 + p;
