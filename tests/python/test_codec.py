@@ -139,6 +139,7 @@ def test_a_prefix_decodes_to_a_coarser_surface(blob, cli_stream):
     prefix, prefix_report = surfelwave.decompress(data, max_bytes=len(data) // 3)
     assert not full_report["truncated"]  # (not "complete": a rate-limited stream ends inside a bit-plane)
     assert prefix_report["truncated"] and prefix_report["bytes_read"] == len(data) // 3
+    assert not full_report["masks_cut"] and not prefix_report["masks_cut"]  # the blob sends no deferred mask
     assert prefix_report["planes_completed"] < full_report["planes_completed"]
     e_full, e_prefix = surfelwave.error(blob, full), surfelwave.error(blob, prefix)
     assert e_prefix["e_rms_dbb"] > e_full["e_rms_dbb"]
