@@ -671,17 +671,28 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
   };
 
   // Local frames gain where the map is good and lose where a crushed part makes the decoder's
-  // coarse surface, and so its frames, far from the encoder's: with DetailFrames::kAuto, code
-  // the coded channels both ways at `trial` bytes and keep the closer.
+  // coarse surface, and so its frames, far from the encoder's, and a prefix's coarser surface
+  // the more: with DetailFrames::kAuto, code the coded channels both ways at `trial` bytes and
+  // keep the one whose file and quarter prefix have the lower product of their errors.
   auto chooseFrames = [&](std::size_t trial) -> Status {
     if (options.frames != DetailFrames::kAuto) return Status();
-    transform(true);
-    Result<double> local_error = surfaceError(work, codedFile(trial));
-    transform(false);
-    Result<double> xyz_error = surfaceError(work, codedFile(trial));
-    if (!local_error.ok()) return local_error.status();
-    if (!xyz_error.ok()) return xyz_error.status();
-    transform(*local_error < *xyz_error);
+    auto score = [&](bool local_frames) -> Result<double> {
+      transform(local_frames);
+      const std::vector<uint8_t> file = codedFile(trial);
+      Result<double> whole = surfaceError(work, file);
+      if (!whole.ok()) return whole.status();
+      const std::size_t quarter = file.size() / 4;
+      constexpr double kTiny = 1e-300;  // a perfect reconstruction (a constant-geometry test) has log −∞
+      if (quarter < coded_header_bytes + maskBytes() + 2 * kZerotreeHeaderBytes + 16) return std::log(std::max(*whole, kTiny));
+      Result<double> prefix = surfaceError(work, std::vector<uint8_t>(file.begin(), file.begin() + std::ptrdiff_t(quarter)));
+      if (!prefix.ok()) return prefix.status();
+      return std::log(std::max(*whole, kTiny)) + std::log(std::max(*prefix, kTiny));
+    };
+    Result<double> local_score = score(true);
+    if (!local_score.ok()) return local_score.status();
+    Result<double> xyz_score = score(false);
+    if (!xyz_score.ok()) return xyz_score.status();
+    transform(*local_score < *xyz_score);
     return Status();
   };
   // The trial size: the rate (for max_error 1 bit per surfel); with split colour, the geometry's

@@ -1076,7 +1076,7 @@ std::pair<CLI::Option*, CLI::Option*> addCodecFlags(CLI::App* command, CompressA
       ->check(CLI::Range(0.0, 1.0));
   CLI::Option* xyz = command->add_flag("--xyz-details", args.xyz_details,
                                        "Code geometry details in x, y, z (the paper); default: whichever of that and "
-                                       "local frames decodes closer");
+                                       "local frames decodes closer (the file and its quarter prefix)");
   command->add_flag("--local-frames", args.local_frames, "Code geometry details in local frames")->excludes(xyz);
   return {bpp, bytes};
 }

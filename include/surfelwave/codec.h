@@ -77,7 +77,8 @@ struct CompressOptions {
   bool allow_folds = false;
   // Geometry details in local (normal, tangent, tangent) frames, the tangential parts with fewer
   // bits (ALGORITHMS.md §10.1), or in x, y, z (the paper). kAuto codes both and keeps the one
-  // whose decoded surface is closer to the input (about twice the coding time).
+  // whose decoded surface and quarter prefix are closer to the input (the product of the two
+  // D2 errors; a prefix's coarser surface makes local frames lose more).
   DetailFrames frames = DetailFrames::kAuto;
   MappingOptions mapping;
   // A map computed before (e.g. by `surfelwave map`): one unit vector per surfel. Empty: compress
