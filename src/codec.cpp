@@ -38,6 +38,11 @@ constexpr double kGeometryGate = 4.0;
 // A grid vertex this many times farther than "far" (below) from every surfel is grossly far.
 constexpr double kGrossFactor = 4.0;
 
+// The snap mask's reach off the tangent plane, in nearest-surfel radii (CompressOptions::
+// snap_plane_factor): the default, and the coarser one the automatic split also tries.
+constexpr double kSnapPlaneFactor = 0.5;
+constexpr double kCoarseSnapPlaneFactor = 2.0;
+
 // A map folded on more surfels than this is refused (kNotGenusZero) unless allow_folds.
 constexpr double kMaxFoldedFraction = 0.01;
 
@@ -471,8 +476,9 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
   // The snap mask (a departure from the paper). Where the map crushed a part of the surface, grid
   // edges span it, and the butterfly puts their new vertices far off the surface. Refining the
   // resampled geometry to the colour level, the encoder flags every new vertex farther than
-  // trim_factor × the nearest surfel's radius from all surfels; the decoder gives a flagged
-  // vertex the value of its edge's end v0.
+  // trim_factor × the nearest surfel's radius from all surfels or farther than snap_plane_factor
+  // × it off that surfel's tangent plane; the decoder gives a flagged vertex the value of its
+  // edge's end v0.
   Eigen::MatrixXd refined;  // the resampled geometry refined (and snapped) to the colour level
   if (color_level > level) {
     refined = Eigen::MatrixXd::Zero(Eigen::Index(color_vertices), 3);
@@ -485,8 +491,9 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
       std::vector<Eigen::Vector3d> positions(Icosphere::vertexCount(j + 1) - first);
       for (std::size_t k = 0; k < positions.size(); ++k)
         positions[k] = center + double(header.scale) * refined.row(Eigen::Index(first + k)).transpose();
-      // Half a radius off the tangent plane: what D2 measures.
-      const std::vector<uint8_t> far = farFromSurfels(work, surfel_tree, positions, options.trim_factor, 0.5);
+      // Off the tangent plane: what D2 measures.
+      const std::vector<uint8_t> far = farFromSurfels(work, surfel_tree, positions, options.trim_factor,
+                                                      options.snap_plane_factor.value_or(kSnapPlaneFactor));
       const std::span<const OddVertexStencil> stencils = finer->stencils(j);
       for (std::size_t k = 0; k < far.size(); ++k) {
         const OddVertexStencil& s = stencils[k];
@@ -1130,6 +1137,13 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
   // vertices above the geometry's level refined from it. Where the levels are automatic and the
   // colour grid's own level has not been coded, the geometry is coded on it too (colour at offset
   // 0), and the lower distortion kept.
+  // The automatic snap reach: a file with a snap mask is coded again with the coarser reach.
+  if (automatic_split && !options.snap_plane_factor && r.snapped_vertices > 0) {
+    CompressOptions coarser_snap = options;
+    coarser_snap.snap_plane_factor = kCoarseSnapPlaneFactor;
+    coarser_snap.color_level_offset = r.color_level - level;
+    keepIfBetter("coarser snap", coarser_snap, level);
+  }
   const int color_grid_level = r.color_level;
   if (automatic_split && level_search && !options.color_level_offset && color_grid_level > level &&
       std::find(coded_levels.begin(), coded_levels.end(), color_grid_level) == coded_levels.end() &&

@@ -413,6 +413,7 @@ struct CompressArgs {
   double color_share = -1.0;  // < 0: automatic
   double color_importance = 0.01;
   std::string color_level_offset = "auto";  // or 0, 1, 2
+  std::string snap_plane = "auto";          // or a factor
   bool joint_color = false;
   bool no_color = false;
   std::string level_offset = "auto";  // or an integer
@@ -464,6 +465,7 @@ sw::Result<std::vector<uint8_t>> compressToFile(const CompressArgs& a, const sw:
   options.color_share = a.color_share;
   options.color_importance = a.color_importance;
   if (a.color_level_offset != "auto") options.color_level_offset = std::stoi(a.color_level_offset);
+  if (a.snap_plane != "auto") options.snap_plane_factor = std::stod(a.snap_plane);
   options.joint_color = a.joint_color;
   if (a.level_offset != "auto") options.level_offset = std::stoi(a.level_offset);
   options.mapping.references = a.refs;
@@ -747,12 +749,13 @@ sw::Result<std::vector<std::filesystem::path>> listBatchInputs(const std::string
 
 // The codec flags a manifest's results depend on: a later run resumes only with the same ones.
 std::string batchOptionsKey(const CompressArgs& a) {
-  char key[384];
+  char key[512];
   std::snprintf(key, sizeof key,
                 "bpp=%.15g bytes=%zu refs=%zu color_weight=%.15g color=%d joint_color=%d color_share=%.15g "
-                "color_importance=%.15g color_level_offset=%s level_offset=%s trim=%d outliers=%d allow_folds=%d area_warp=%.15g",
+                "color_importance=%.15g color_level_offset=%s snap_plane=%s level_offset=%s trim=%d outliers=%d allow_folds=%d "
+                "area_warp=%.15g",
                 a.bpp, a.bytes, a.refs, a.color_weight, !a.no_color, a.joint_color, a.color_share, a.color_importance,
-                a.color_level_offset.c_str(), a.level_offset.c_str(), !a.no_trim, !a.keep_outliers, a.allow_folds,
+                a.color_level_offset.c_str(), a.snap_plane.c_str(), a.level_offset.c_str(), !a.no_trim, !a.keep_outliers, a.allow_folds,
                 a.area_warp);
   return key;
 }
@@ -1047,11 +1050,26 @@ std::pair<CLI::Option*, CLI::Option*> addCodecFlags(CLI::App* command, CompressA
                                                   "Colour grid this many levels finer than the geometry's (4x the decoded surfels per level), or auto: with the automatic split, 1 is tried where the colour has a bit per grid vertex, and the better kept")
                                   ->default_val("auto")
                                   ->check(CLI::IsMember({"auto", "0", "1", "2"}));
+  CLI::Option* snap_plane =
+      command->add_option("--snap-plane", args.snap_plane,
+                          "Refining the geometry to a finer colour grid, snap the new vertices farther than this x the nearest surfel's radius off its tangent plane (a mask the file sends), or auto: 0.5, and with the automatic split 2 is tried too and the better kept")
+          ->default_val("auto")
+          ->check([](const std::string& v) {
+            if (v == "auto") return std::string();
+            try {
+              std::size_t used = 0;
+              const double f = std::stod(v, &used);
+              if (used == v.size() && f > 0.0 && std::isfinite(f)) return std::string();
+            } catch (const std::exception&) {
+            }
+            return std::string("must be auto or a positive number");
+          });
   CLI::Option* joint = command->add_flag("--joint-color", args.joint_color,
                                          "Code x, y, z, r, g, b jointly after one KLT (the paper) instead of two streams")
                            ->excludes(share)
                            ->excludes(importance)
-                           ->excludes(color_level);
+                           ->excludes(color_level)
+                           ->excludes(snap_plane);
   command->add_option("--color-weight", args.color_weight, "With --joint-color: weight of colour (0..1) against geometry (/ d_bb)")
       ->default_val(0.1)
       ->check(CLI::PositiveNumber)

@@ -49,6 +49,12 @@ struct CompressOptions {
   // stream holds at least a bit per colour-grid vertex, the file is also coded with the colour one
   // level finer, and the lower split distortion is kept; else 0.
   std::optional<int> color_level_offset;
+  // The snap mask's reach (FORMAT.md §3.3): refining the geometry to a finer colour grid, a new
+  // vertex is snapped when it lies farther than this × the nearest surfel's radius off that
+  // surfel's tangent plane (or farther than trim_factor × it from every surfel). Unset
+  // (automatic): 0.5; with the automatic split, a file that sends a snap mask is also coded at
+  // 2 (a smaller mask, more bytes for the streams) and the lower split distortion is kept.
+  std::optional<double> snap_plane_factor;
   // The paper's joint coding instead (§4.1): x, y, z, r, g, b in one KLT and one stream, colour
   // (0..1) weighted by color_weight against geometry ÷ d_bb.
   bool joint_color = false;

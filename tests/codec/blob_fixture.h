@@ -4,6 +4,10 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
 #include "surfelwave/generate.h"
 #include "surfelwave/prep.h"
 
@@ -21,6 +25,21 @@ inline const SurfelSet& blob() {
     return *s;
   }();
   return surfels;
+}
+
+// The blob's radial projection with a cap crushed towards the north pole: 3/4 of a radian of the
+// surface on 1/20 of that of the sphere, so the grid's edges span the cap.
+inline std::vector<Eigen::Vector3d> crushedCapMap(const SurfelSet& surfels) {
+  constexpr double kCap = 0.75, kCrush = 0.05;
+  std::vector<Eigen::Vector3d> sphere(surfels.size());
+  for (std::size_t i = 0; i < surfels.size(); ++i) {
+    const Eigen::Vector3d u = surfels.position[i].normalized();
+    const double theta = std::acos(std::clamp(u.z(), -1.0, 1.0)), phi = std::atan2(u.y(), u.x());
+    const double crushed = theta < kCap ? kCrush * theta
+                                        : kCrush * kCap + (theta - kCap) * (M_PI - kCrush * kCap) / (M_PI - kCap);
+    sphere[i] = Eigen::Vector3d(std::sin(crushed) * std::cos(phi), std::sin(crushed) * std::sin(phi), std::cos(crushed));
+  }
+  return sphere;
 }
 
 }  // namespace surfelwave

@@ -176,21 +176,6 @@ TEST(ColorCodec, AFinerColourGridSubdividesTheSameGeometry) {
   EXPECT_GT(coarse_metrics->y_psnr, 30.0);
 }
 
-// The blob's radial projection with a cap crushed towards the north pole: 3/4 of a radian of the
-// surface on 1/20 of that of the sphere, so the grid's edges span the cap.
-std::vector<Eigen::Vector3d> crushedCapMap(const SurfelSet& surfels) {
-  constexpr double kCap = 0.75, kCrush = 0.05;
-  std::vector<Eigen::Vector3d> sphere(surfels.size());
-  for (std::size_t i = 0; i < surfels.size(); ++i) {
-    const Eigen::Vector3d u = surfels.position[i].normalized();
-    const double theta = std::acos(std::clamp(u.z(), -1.0, 1.0)), phi = std::atan2(u.y(), u.x());
-    const double crushed = theta < kCap ? kCrush * theta
-                                        : kCrush * kCap + (theta - kCap) * (M_PI - kCrush * kCap) / (M_PI - kCap);
-    sphere[i] = Eigen::Vector3d(std::sin(crushed) * std::cos(phi), std::sin(crushed) * std::sin(phi), std::cos(crushed));
-  }
-  return sphere;
-}
-
 // The largest distance of a decoded point from the nearest input surfel's tangent plane.
 double farthestFromTangentPlanes(const SurfelSet& input, const SurfelSet& decoded) {
   double farthest = 0.0;
@@ -284,6 +269,37 @@ bool hasStage(const CompressReport& report, const std::string& name) {
   return false;
 }
 
+TEST(ColorCodec, TheAutomaticSnapReachKeepsTheBetterOfTheTwo) {
+  CompressOptions options;
+  options.bytes = 6000;
+  options.level_offset = 0;
+  options.color_level_offset = 1;  // one refined level: the coarser reach snaps a subset
+  options.area_warp = 0.0;
+  options.sphere = crushedCapMap(blob());
+  CompressReport automatic_report;
+  const std::vector<uint8_t> automatic = compressOrFail(blob(), options, &automatic_report);
+  EXPECT_TRUE(hasStage(automatic_report, "coarser snap"));
+  double distortion[2];
+  std::size_t snapped[2];
+  int trials[2];
+  const double reach[2] = {0.5, 2.0};
+  for (int k : {0, 1}) {
+    options.snap_plane_factor = reach[k];
+    CompressReport report;
+    distortion[k] = combinedDistortion(blob(), decodeOrFail(compressOrFail(blob(), options, &report)),
+                                       options.color_importance);
+    EXPECT_FALSE(hasStage(report, "coarser snap"));
+    snapped[k] = report.snapped_vertices;
+    trials[k] = report.split_trials;
+  }
+  EXPECT_GT(snapped[0], snapped[1]);
+  EXPECT_EQ(automatic_report.split_trials, trials[0] + trials[1]);
+  EXPECT_DOUBLE_EQ(automatic_report.split_distortion, std::min(distortion[0], distortion[1]));
+  EXPECT_EQ(automatic_report.snapped_vertices, distortion[1] < distortion[0] ? snapped[1] : snapped[0]);
+  EXPECT_DOUBLE_EQ(combinedDistortion(blob(), decodeOrFail(automatic), options.color_importance),
+                   automatic_report.split_distortion);
+}
+
 // D of the automatic split with the geometry on `level_offset` from J (the file's report).
 double distortionAtLevelOffset(CompressOptions options, int level_offset) {
   options.level_offset = level_offset;
@@ -317,6 +333,7 @@ TEST(ColorCodec, ARefinedSplitFileReportsWhatTheRefinementDoesToD2) {
   options.bytes = 400;
   options.area_warp = 0.0;
   options.drop_outliers = false;  // with the outlier mask, level 5 is kept here
+  options.snap_plane_factor = 0.5;  // the reach examined here (the automatic one also tries 2)
   options.sphere = crushedCapMap(blob());
   CompressReport report;
   const std::vector<uint8_t> file = compressOrFail(blob(), options, &report);
