@@ -439,6 +439,49 @@ TEST(Codec, LocalFramesBeatXyzDetailsAndAreFlagged) {
   }
 }
 
+// The frames choice's score: log D2 MSE of the file plus that of its quarter prefix, each on the
+// decoded surface's own normals.
+double framesScore(const std::vector<uint8_t>& file) {
+  double score = 0.0;
+  for (std::size_t bytes : {file.size(), file.size() / 4}) {
+    Result<PointMetrics> m = pointMetrics(blob(), decoded(file, bytes).surfels, {.d2_normals = D2Normals::kOwn});
+    EXPECT_TRUE(m.ok());
+    score += std::log(std::max(m->ref_to_test.d2_mse, m->test_to_ref.d2_mse));
+  }
+  return score;
+}
+
+TEST(Codec, TheAutomaticFramesAreTheOnesWhoseFileAndQuarterPrefixScoreLower) {
+  // Where the map crushes a cap, the x, y, z details win at some rates; on the radial map the
+  // local frames win. Both choices occur below, and each is the lower score's.
+  int local_chosen = 0, xyz_chosen = 0;
+  for (bool crushed : {false, true}) {
+    for (std::size_t bytes : {600, 1500, 4000}) {
+      CompressOptions options;
+      options.bytes = bytes;
+      options.color = false;
+      options.level_offset = 0;
+      options.area_warp = 0.0;
+      options.drop_outliers = false;  // the frames are chosen on the file without the mask
+      if (crushed) options.sphere = crushedCapMap(blob());
+      options.frames = DetailFrames::kLocal;
+      Result<std::vector<uint8_t>> local = compress(blob(), options);
+      options.frames = DetailFrames::kXyz;
+      Result<std::vector<uint8_t>> xyz = compress(blob(), options);
+      options.frames = DetailFrames::kAuto;
+      CompressReport report;
+      Result<std::vector<uint8_t>> chosen = compress(blob(), options, &report);
+      ASSERT_TRUE(local.ok() && xyz.ok() && chosen.ok());
+      const bool local_lower = framesScore(*local) < framesScore(*xyz);
+      EXPECT_EQ(report.local_frames, local_lower) << crushed << " " << bytes;
+      EXPECT_EQ(*chosen, local_lower ? *local : *xyz) << crushed << " " << bytes;
+      ++(local_lower ? local_chosen : xyz_chosen);
+    }
+  }
+  EXPECT_GT(local_chosen, 0);
+  EXPECT_GT(xyz_chosen, 0);
+}
+
 TEST(Codec, RefusesTooSmallABudgetAndTooFewSurfels) {
   CompressOptions options;
   options.bytes = 100;
