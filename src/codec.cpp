@@ -1180,8 +1180,15 @@ Result<DecodedSurface> decompress(const uint8_t* data, std::size_t size, const D
   if (!view.ok()) return view.status();
   const ContainerHeader& header = view->header;
   const int coded_level = header.level;
+  r.format_major = header.major;
+  r.format_minor = header.minor;
   r.coded_level = coded_level;
   r.surfels_in = header.surfel_count;
+  r.color = (header.layout & kLayoutColor) || (header.flags & kFlagSplitColor);
+  r.split_color = (header.flags & kFlagSplitColor) != 0;
+  r.color_share = r.split_color ? shareOf(header.color_share) : 0.0;
+  r.color_level = r.split_color ? header.color_level : 0;
+  r.local_frames = (header.flags & kFlagLocalFrames) != 0;
   r.truncated = view->truncated;
   r.bytes_read = containerHeaderSize(header.channels(), (header.flags & kFlagSplitColor) != 0) + view->stream_available;
   const int channels = header.channels();
@@ -1276,6 +1283,8 @@ Result<DecodedSurface> decompress(const uint8_t* data, std::size_t size, const D
     return Status(ErrorCode::kInvalidArgument, "decompress: level " + std::to_string(level) + " exceeds " +
                                                    std::to_string(kMaxLevel));
   r.level = level;
+  r.snapped_vertices = std::size_t(
+      std::count(snapped.begin(), snapped.begin() + std::ptrdiff_t(std::min(snapped.size(), Icosphere::vertexCount(level))), 1));
   Result<ZerotreeDecoded> decoded = ZerotreeDecoded{};
   Result<ZerotreeDecoded> color = ZerotreeDecoded{};
   const CoefficientTree tree = buildCoefficientTree(*coded_grid);

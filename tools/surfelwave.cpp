@@ -122,7 +122,69 @@ sw::Result<sw::Mesh> readMeshWithTexture(const std::string& path, const std::str
   return mesh;
 }
 
+// `info` of a .sfw file: what its header and masks say, checked by decoding it.
+int runInfoStream(const std::string& path, bool json) {
+  const auto start = std::chrono::steady_clock::now();
+  sw::Result<std::string> bytes = sw::readFile(path);
+  if (!bytes.ok()) return fail(bytes.status());
+  sw::DecompressReport r;
+  sw::Result<sw::DecodedSurface> decoded =
+      sw::decompress(reinterpret_cast<const uint8_t*>(bytes->data()), bytes->size(), {}, &r);
+  if (!decoded.ok()) return fail(sw::Status(decoded.status().code(), path + ": " + decoded.status().message()));
+  const std::string version = std::to_string(r.format_major) + "." + std::to_string(r.format_minor);
+  const double bpp = r.surfels_in > 0 ? 8.0 * double(bytes->size()) / double(r.surfels_in) : 0.0;
+  const char* color = !r.color ? "none" : r.split_color ? "split" : "joint";
+  if (json) {
+    JsonObject j;
+    j.add("file", path)
+        .add("format_version", version)
+        .add("bytes", bytes->size())
+        .add("surfels_in", r.surfels_in)
+        .add("bits_per_surfel", bpp)
+        .add("coded_level", r.coded_level)
+        .add("level", r.level)
+        .add("color", std::string(color))
+        .add("color_share", r.color_share)
+        .add("color_level", r.color_level)
+        .add("local_frames", r.local_frames)
+        .add("geometry_stream_bytes", r.geometry_stream_bytes)
+        .add("color_stream_bytes", r.color_stream_bytes)
+        .add("trimmed_vertices", r.trimmed_vertices)
+        .add("snapped_vertices", r.snapped_vertices)
+        .add("outlier_vertices", r.outlier_vertices)
+        .add("truncated", r.truncated)
+        .add("complete", r.complete)
+        .add("planes_completed", r.planes_completed)
+        .add("surfels_out", decoded->surfels.size())
+        .add("ms", millisecondsSince(start));
+    std::printf("%s\n", j.str().c_str());
+    return 0;
+  }
+  std::printf("file            %s (surfelwave stream, format %s)\n", path.c_str(), version.c_str());
+  std::printf("bytes           %zu  (%.4g bits per input surfel)\n", bytes->size(), bpp);
+  std::printf("input surfels   %zu\n", r.surfels_in);
+  std::printf("grid level      %d  (geometry details in %s)\n", r.coded_level, r.local_frames ? "local frames" : "x, y, z");
+  if (r.split_color)
+    std::printf("colour          a stream of its own on level %d, %.3g of the stream bytes (geometry %zu B, colour %zu B)\n",
+                r.color_level, r.color_share, r.geometry_stream_bytes, r.color_stream_bytes);
+  else
+    std::printf("colour          %s\n", r.color ? "joint with the geometry (one KLT, one stream)" : "none");
+  std::printf("masks           %zu vertices trimmed, %zu snapped, %zu outliers dropped\n", r.trimmed_vertices,
+              r.snapped_vertices, r.outlier_vertices);
+  if (r.truncated)
+    std::printf("stream          cut: a prefix of a longer file, %d bit-planes whole\n", r.planes_completed);
+  else if (r.complete)
+    std::printf("stream          whole, every coded bit-plane (%d)\n", r.planes_completed);
+  else
+    std::printf("stream          whole, %d bit-planes and part of the next (the budget ended there)\n", r.planes_completed);
+  std::printf("decodes to      %zu surfels (level %d)\n", decoded->surfels.size(), r.level);
+  return 0;
+}
+
 int runInfo(const std::string& path, const std::string& texture_path, bool json) {
+  std::string ext = std::filesystem::path(path).extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
+  if (ext == ".sfw") return runInfoStream(path, json);
   const auto start = std::chrono::steady_clock::now();
   sw::ReadReport report;
   sw::Result<sw::Mesh> mesh = readMeshWithTexture(path, texture_path, report);
@@ -596,6 +658,7 @@ int runDecompress(const DecompressArgs& a, const OutputOptions& output) {
         .add("planes_completed", report.planes_completed)
         .add("trimmed_vertices", report.trimmed_vertices)
         .add("outlier_vertices", report.outlier_vertices)
+        .add("snapped_vertices", report.snapped_vertices)
         .add("stages", stagesJson(report.stages))
         .add("ms", ms)
         .add("peak_rss_mb", peakRssMegabytes());
@@ -1113,7 +1176,7 @@ int main(int argc, char** argv) {
   bool json = false;
   OutputOptions output;
 
-  CLI::App* info = app.add_subcommand("info", "Describe a surfel set or mesh (PLY, OBJ, OFF, PTS)");
+  CLI::App* info = app.add_subcommand("info", "Describe a surfel set or mesh (PLY, OBJ, OFF, PTS) or a .sfw stream");
   info->add_option("file", in, "Input file")->required();
   info->add_option("--texture", texture, "PNG texture for a mesh with texture coordinates");
   info->add_flag("--json", json, "Print JSON on stdout");

@@ -154,8 +154,14 @@ struct DecompressOptions {
 };
 
 struct DecompressReport {
+  int format_major = 0, format_minor = 0;  // the file's format version (docs/FORMAT.md)
   int coded_level = 0;
   int level = 0;
+  bool color = false;             // the file codes colour
+  bool split_color = false;       // in a stream of its own (else jointly, the paper's §4.1)
+  double color_share = 0.0;       // with split colour: the fraction of the stream bytes that are colour's
+  int color_level = 0;            // with split colour: the colour's grid level (≥ coded_level)
+  bool local_frames = false;      // geometry details in local frames (else x, y, z)
   std::size_t surfels_in = 0;       // of the original input, as the header says
   std::size_t bytes_read = 0;       // of the file, header included
   bool truncated = false;           // the stream was cut: a coarser surface, the checksum not verified
@@ -166,6 +172,7 @@ struct DecompressReport {
   std::size_t color_stream_bytes = 0;
   std::size_t trimmed_vertices = 0;  // grid vertices dropped by the hole mask
   std::size_t outlier_vertices = 0;  // and by the outlier mask (not counting those the hole mask drops)
+  std::size_t snapped_vertices = 0;  // refined vertices the snap mask puts on an edge end
   std::vector<StageTime> stages;
 };
 

@@ -252,6 +252,40 @@ TEST(Cli, CompressColourFlagsChooseTheSplitOrTheJointStream) {
   EXPECT_EQ(run("compress " + in.string() + " " + out + " --bytes 900 --color-weight 0.2").exit_code, 2);
   EXPECT_EQ(run("compress " + in.string() + " " + out + " --bytes 900 --joint-color --color-share 0.3").exit_code, 2);
   EXPECT_EQ(run("compress " + in.string() + " " + out + " --bytes 900 --color-share 1").exit_code, 2);
+  // The snap reach is a positive factor or auto, and means nothing to the joint stream.
+  EXPECT_EQ(run("compress " + in.string() + " " + out + " --bytes 900 --snap-plane 0").exit_code, 2);
+  EXPECT_EQ(run("compress " + in.string() + " " + out + " --bytes 900 --snap-plane 2x").exit_code, 2);
+  EXPECT_EQ(run("compress " + in.string() + " " + out + " --bytes 900 --joint-color --snap-plane 2").exit_code, 2);
+  EXPECT_EQ(run("compress " + in.string() + " " + out + " --bytes 900 --snap-plane 2").exit_code, 0);
+}
+
+TEST(Cli, InfoOfAStreamSaysWhatItsHeaderAndMasksSay) {
+  const fs::path in = scratch() / "info-blob.ply", out = scratch() / "info-blob.sfw";
+  ASSERT_EQ(run("generate blob " + in.string() + " --count 2000 --seed 5").exit_code, 0);
+  CliRun c = run("compress " + in.string() + " " + out.string() + " --bytes 900 --color-share 0.3 --json");
+  ASSERT_EQ(c.exit_code, 0) << c.err;
+  CliRun r = run("info " + out.string() + " --json");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  for (const char* key : {"\"bytes\": 900", "\"surfels_in\": 2000", "\"bits_per_surfel\": 3.6", "\"color\": \"split\"",
+                          "\"color_share\": 0.3", "\"truncated\": false", "\"format_version\": \"1."})
+    EXPECT_NE(r.out.find(key), std::string::npos) << key << " in " << r.out;
+  EXPECT_EQ(jsonNumber(r.out, "coded_level"), jsonNumber(c.out, "level"));
+  for (const char* key : {"color_level", "geometry_stream_bytes", "color_stream_bytes", "trimmed_vertices",
+                          "snapped_vertices", "outlier_vertices"})
+    EXPECT_EQ(jsonNumber(r.out, key), jsonNumber(c.out, key)) << key << " in " << r.out << " and " << c.out;
+  EXPECT_EQ(r.out.find("local_frames\": true") != std::string::npos, c.out.find("local_frames\": true") != std::string::npos);
+  // The text form names the stream; a damaged one is refused with the file's name.
+  r = run("info " + out.string());
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("surfelwave stream, format 1."), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("a stream of its own"), std::string::npos) << r.out;
+  std::string bytes = slurp(out);
+  bytes[bytes.size() - 10] = char(bytes[bytes.size() - 10] ^ 0x55);  // the stream checksum fails
+  const fs::path damaged = scratch() / "info-damaged.sfw";
+  std::ofstream(damaged, std::ios::binary) << bytes;
+  r = run("info " + damaged.string());
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find(damaged.string()), std::string::npos) << r.err;
 }
 
 }  // namespace

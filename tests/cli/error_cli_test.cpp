@@ -23,17 +23,6 @@ fs::path scratch() { return scratchFolder("cli-error"); }
 
 CliRun run(const std::string& args) { return runCli(scratch(), args); }
 
-// The number after "key": in a flat JSON object; NaN when absent or null.
-double jsonNumber(const std::string& json, const std::string& key) {
-  const std::string tag = "\"" + key + "\": ";
-  const std::size_t at = json.find(tag);
-  if (at == std::string::npos) return std::nan("");
-  const char* begin = json.c_str() + at + tag.size();
-  char* end = nullptr;
-  const double value = std::strtod(begin, &end);
-  return end == begin ? std::nan("") : value;
-}
-
 TEST(CliError, FileAgainstItselfIsZeroWithTheCappedPsnr) {
   const fs::path path = scratch() / "self.ply";
   ASSERT_EQ(run("generate sphere " + path.string() + " --count 2000 --seed 3").exit_code, 0);
