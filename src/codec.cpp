@@ -26,6 +26,7 @@
 #include "transform/local_frame.h"
 #include "transform/spherical_wavelet.h"
 #include "util/knn.h"
+#include "util/little_endian.h"
 #include "util/stage_clock.h"
 
 namespace surfelwave {
@@ -332,13 +333,13 @@ Eigen::MatrixXd synthesise(Eigen::MatrixXd coded, int coded_level, int level, bo
   return signal;
 }
 
-// A mask block, at the start of the stream or deferred (FORMAT.md §3.1, §3.5): its size (LEB128),
-// its level, its flags; decompress reads it back with readMask.
 // The deferred masks follow the first kDeferral × their size coefficient bytes: a prefix holds
 // them only where they are at most a fifth of it, and a shorter one, which would gain less from
 // them than they cost, decodes without them.
 constexpr std::size_t kDeferral = 4;
 
+// A mask block, at the start of the stream or deferred (FORMAT.md §3.1, §3.5): its size (LEB128),
+// its level, its flags; decompress reads it back with readMask.
 void appendMaskBlock(const std::vector<uint8_t>& mask, int level, std::vector<uint8_t>& blocks) {
   for (std::size_t rest = mask.size();; rest >>= 7) {
     blocks.push_back(uint8_t((rest & 0x7F) | (rest > 0x7F ? 0x80 : 0)));
@@ -580,7 +581,7 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
       return writeContainer(h, stream.data(), stream.size());
     }
     const std::size_t p = std::min(coefficient_stream.size(), kDeferral * deferred);
-    for (int k = 0; k < 4; ++k) stream.push_back(uint8_t(p >> (8 * k)));
+    appendU32(stream, uint32_t(p));
     stream.insert(stream.end(), coefficient_stream.begin(), coefficient_stream.begin() + std::ptrdiff_t(p));
     stream.insert(stream.end(), deferred_blocks.begin(), deferred_blocks.begin() + std::ptrdiff_t(deferred));
     stream.insert(stream.end(), coefficient_stream.begin() + std::ptrdiff_t(p), coefficient_stream.end());
@@ -1253,8 +1254,7 @@ Result<DecodedSurface> decompress(const uint8_t* data, std::size_t size, const D
   };
   if (header.flags & kFlagDeferredMasks) {
     if (stream_size < 4) return Status(ErrorCode::kTruncated, "cut before the first coefficient (inside the masks' offset)");
-    const std::size_t p = std::size_t(stream[0]) | std::size_t(stream[1]) << 8 | std::size_t(stream[2]) << 16 |
-                          std::size_t(stream[3]) << 24;
+    const std::size_t p = loadU32(stream);
     stream += 4;
     stream_size -= 4;
     const uint8_t* at = stream + std::min(p, stream_size);

@@ -6,6 +6,7 @@
 #include <cstring>
 
 #include "util/crc32.h"
+#include "util/little_endian.h"
 
 namespace surfelwave {
 namespace {
@@ -13,17 +14,10 @@ namespace {
 constexpr uint8_t kMagic[4] = {0x89, 'S', 'F', 'W'};
 constexpr std::size_t kFixedPrefix = 8;  // magic, major, minor, header size
 
-void putU16(std::vector<uint8_t>& out, uint16_t v) {
-  out.push_back(uint8_t(v));
-  out.push_back(uint8_t(v >> 8));
-}
-void putU32(std::vector<uint8_t>& out, uint32_t v) {
-  for (int k = 0; k < 4; ++k) out.push_back(uint8_t(v >> (8 * k)));
-}
 void putF32(std::vector<uint8_t>& out, float f) {
   uint32_t v;
   std::memcpy(&v, &f, 4);
-  putU32(out, v);
+  appendU32(out, v);
 }
 
 // Reads little-endian fields from a buffer whose length was checked beforehand.
@@ -31,12 +25,12 @@ struct FieldReader {
   const uint8_t* p;
   uint8_t u8() { return *p++; }
   uint16_t u16() {
-    const uint16_t v = uint16_t(p[0] | (p[1] << 8));
+    const uint16_t v = loadU16(p);
     p += 2;
     return v;
   }
   uint32_t u32() {
-    const uint32_t v = uint32_t(p[0]) | (uint32_t(p[1]) << 8) | (uint32_t(p[2]) << 16) | (uint32_t(p[3]) << 24);
+    const uint32_t v = loadU32(p);
     p += 4;
     return v;
   }
@@ -84,8 +78,8 @@ std::vector<uint8_t> writeContainer(ContainerHeader header, const uint8_t* strea
   out.reserve(header_size + stream_size);
   out.push_back(header.major);
   out.push_back(header.minor);
-  putU16(out, uint16_t(header_size));
-  putU32(out, header.surfel_count);
+  appendU16(out, uint16_t(header_size));
+  appendU32(out, header.surfel_count);
   out.push_back(header.level);
   out.push_back(uint8_t(c));
   out.push_back(header.layout);
@@ -94,16 +88,16 @@ std::vector<uint8_t> writeContainer(ContainerHeader header, const uint8_t* strea
   putF32(out, header.scale);
   putF32(out, header.color_weight);
   for (float m : header.klt_mean) putF32(out, m);
-  for (int16_t b : header.klt_basis) putU16(out, uint16_t(b));
+  for (int16_t b : header.klt_basis) appendU16(out, uint16_t(b));
   if (split) {
-    putU16(out, header.color_share);
+    appendU16(out, header.color_share);
     out.push_back(header.color_level);
-    putU32(out, header.geometry_stream_bytes);
-    putU32(out, header.color_stream_bytes);
+    appendU32(out, header.geometry_stream_bytes);
+    appendU32(out, header.color_stream_bytes);
   }
-  putU32(out, header.stream_size);
-  putU32(out, header.stream_crc);
-  putU32(out, crc32(out.data(), out.size()));
+  appendU32(out, header.stream_size);
+  appendU32(out, header.stream_crc);
+  appendU32(out, crc32(out.data(), out.size()));
   assert(out.size() == header_size);
   out.insert(out.end(), stream, stream + stream_size);
   return out;

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "surfelwave/io.h"
+#include "util/little_endian.h"
 
 namespace surfelwave {
 namespace {
@@ -54,9 +55,7 @@ std::string shortText(std::string_view t) {
 }
 
 inline float loadFloat(const uint8_t* p) {
-  const uint32_t bits = static_cast<uint32_t>(p[0]) | static_cast<uint32_t>(p[1]) << 8 |
-                        static_cast<uint32_t>(p[2]) << 16 | static_cast<uint32_t>(p[3]) << 24;
-  return std::bit_cast<float>(bits);
+  return std::bit_cast<float>(loadU32(p));
 }
 
 }  // namespace
