@@ -415,27 +415,39 @@ TEST(Codec, MaxErrorFindsASmallFileThatMeetsIt) {
   EXPECT_GT(missed.e_rms, 1e-9);
 }
 
+// The blob compressed with `options` in local frames, in x, y, z and with the automatic choice.
+struct EachFrames {
+  std::vector<uint8_t> local, xyz, chosen;
+  CompressReport report;  // of the automatic choice
+};
+EachFrames compressedEachWay(CompressOptions options) {
+  EachFrames files;
+  const std::pair<DetailFrames, std::vector<uint8_t>*> ways[] = {
+      {DetailFrames::kLocal, &files.local}, {DetailFrames::kXyz, &files.xyz}, {DetailFrames::kAuto, &files.chosen}};
+  for (const auto& [frames, file] : ways) {
+    options.frames = frames;
+    Result<std::vector<uint8_t>> out = compress(blob(), options, frames == DetailFrames::kAuto ? &files.report : nullptr);
+    EXPECT_TRUE(out.ok()) << out.status().toString();
+    if (out.ok()) *file = std::move(*out);
+  }
+  return files;
+}
+
 TEST(Codec, LocalFramesBeatXyzDetailsAndAreFlagged) {
   // The blob's error at three rates, with and without local frames.
   for (std::size_t bytes : {600, 1500, 4000}) {
     CompressOptions options;
     options.bytes = bytes;
     options.color = false;
-    options.frames = DetailFrames::kLocal;
-    Result<std::vector<uint8_t>> local = compress(blob(), options);
-    options.frames = DetailFrames::kXyz;
-    Result<std::vector<uint8_t>> xyz = compress(blob(), options);
-    options.frames = DetailFrames::kAuto;
-    CompressReport report;
-    Result<std::vector<uint8_t>> chosen = compress(blob(), options, &report);
-    ASSERT_TRUE(local.ok() && xyz.ok() && chosen.ok());
-    EXPECT_EQ((*local)[15] & 2, 2);
-    EXPECT_EQ((*xyz)[15] & 2, 0);
-    const double local_error = symmetricError(blob(), decoded(*local).surfels);
-    EXPECT_LT(local_error, symmetricError(blob(), decoded(*xyz).surfels)) << bytes;
+    const EachFrames files = compressedEachWay(options);
+    ASSERT_FALSE(files.local.empty() || files.xyz.empty() || files.chosen.empty());
+    EXPECT_EQ(files.local[15] & 2, 2);
+    EXPECT_EQ(files.xyz[15] & 2, 0);
+    const double local_error = symmetricError(blob(), decoded(files.local).surfels);
+    EXPECT_LT(local_error, symmetricError(blob(), decoded(files.xyz).surfels)) << bytes;
     // The automatic choice is one of the two, here the local frames.
-    EXPECT_TRUE(report.local_frames);
-    EXPECT_EQ(*chosen, *local);
+    EXPECT_TRUE(files.report.local_frames);
+    EXPECT_EQ(files.chosen, files.local);
   }
 }
 
@@ -464,17 +476,11 @@ TEST(Codec, TheAutomaticFramesAreTheOnesWhoseFileAndQuarterPrefixScoreLower) {
       options.area_warp = 0.0;
       options.drop_outliers = false;  // the frames are chosen on the file without the mask
       if (crushed) options.sphere = crushedCapMap(blob());
-      options.frames = DetailFrames::kLocal;
-      Result<std::vector<uint8_t>> local = compress(blob(), options);
-      options.frames = DetailFrames::kXyz;
-      Result<std::vector<uint8_t>> xyz = compress(blob(), options);
-      options.frames = DetailFrames::kAuto;
-      CompressReport report;
-      Result<std::vector<uint8_t>> chosen = compress(blob(), options, &report);
-      ASSERT_TRUE(local.ok() && xyz.ok() && chosen.ok());
-      const bool local_lower = framesScore(*local) < framesScore(*xyz);
-      EXPECT_EQ(report.local_frames, local_lower) << crushed << " " << bytes;
-      EXPECT_EQ(*chosen, local_lower ? *local : *xyz) << crushed << " " << bytes;
+      const EachFrames files = compressedEachWay(options);
+      ASSERT_FALSE(files.local.empty() || files.xyz.empty() || files.chosen.empty());
+      const bool local_lower = framesScore(files.local) < framesScore(files.xyz);
+      EXPECT_EQ(files.report.local_frames, local_lower) << crushed << " " << bytes;
+      EXPECT_EQ(files.chosen, local_lower ? files.local : files.xyz) << crushed << " " << bytes;
       ++(local_lower ? local_chosen : xyz_chosen);
     }
   }
