@@ -1150,10 +1150,6 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
     finer.color_level_offset = finer_offset;
     keepIfBetter("finer colour", finer, level);
   }
-  // A split file whose geometry level is below its colour level decodes to the colour grid, its
-  // vertices above the geometry's level refined from it. Where the levels are automatic and the
-  // colour grid's own level has not been coded, the geometry is coded on it too (colour at offset
-  // 0), and the lower distortion kept.
   // The automatic snap reach: a file with a snap mask is coded again with the coarser reach.
   if (automatic_split && !options.snap_plane_factor && r.snapped_vertices > 0) {
     CompressOptions coarser_snap = options;
@@ -1161,6 +1157,10 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
     coarser_snap.color_level_offset = r.color_level - level;
     keepIfBetter("coarser snap", coarser_snap, level);
   }
+  // A split file whose geometry level is below its colour level decodes to the colour grid, its
+  // vertices above the geometry's level refined from it. Where the levels are automatic and the
+  // colour grid's own level has not been coded, the geometry is coded on it too (colour at offset
+  // 0), and the lower distortion kept.
   const int color_grid_level = r.color_level;
   if (automatic_split && level_search && !options.color_level_offset && color_grid_level > level &&
       std::find(coded_levels.begin(), coded_levels.end(), color_grid_level) == coded_levels.end() &&
