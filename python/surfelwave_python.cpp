@@ -395,7 +395,7 @@ py::dict pyGenerate(const std::string& shape, std::size_t count, uint64_t seed, 
 py::tuple pyCompress(py::object surfels, py::object positions, py::object normals, py::object colors, py::object radii,
                      std::optional<double> bpp, std::optional<std::size_t> bytes, std::optional<double> max_error,
                      bool color, bool joint_color, double color_weight, std::optional<double> color_share,
-                     double color_importance, std::optional<int> color_level_offset, std::size_t refs, std::optional<int> level_offset, bool trim_holes,
+                     double color_importance, std::optional<int> color_level_offset, std::optional<double> snap_plane, std::size_t refs, std::optional<int> level_offset, bool trim_holes,
                      bool drop_outliers, bool allow_folds, const std::string& frames, double area_warp, py::object sphere,
                      std::optional<int> threads) {
   checkThreads(threads);
@@ -424,6 +424,8 @@ py::tuple pyCompress(py::object surfels, py::object positions, py::object normal
   if (!(color_importance >= 0.0)) throw py::value_error("color_importance: must not be negative");
   if (color_level_offset && (*color_level_offset < 0 || *color_level_offset > 2))
     throw py::value_error("color_level_offset: must be 0, 1, 2 or None (automatic)");
+  if (snap_plane && !(*snap_plane > 0.0 && std::isfinite(*snap_plane)))
+    throw py::value_error("snap_plane: must be positive or None (automatic)");
   if (refs < 3) throw py::value_error("refs: must be at least 3");
   options.bits_per_surfel = bpp.value_or(0.0);
   options.bytes = bytes.value_or(0);
@@ -434,6 +436,7 @@ py::tuple pyCompress(py::object surfels, py::object positions, py::object normal
   options.color_share = color_share.value_or(-1.0);
   options.color_importance = color_importance;
   options.color_level_offset = color_level_offset;
+  options.snap_plane_factor = snap_plane;
   options.level_offset = level_offset;  // None: chosen per file
   options.mapping.references = refs;
   options.trim_holes = trim_holes;
@@ -817,10 +820,10 @@ Cost: O(resolution^2 + count log count).)");
   m.def("compress", &pyCompress, "surfels"_a = py::none(), py::kw_only(), "positions"_a = py::none(),
         "normals"_a = py::none(), "colors"_a = py::none(), "radii"_a = py::none(), "bpp"_a = py::none(),
         "bytes"_a = py::none(), "max_error"_a = py::none(), "color"_a = true, "joint_color"_a = false, "color_weight"_a = 0.1,
-        "color_share"_a = py::none(), "color_importance"_a = 0.01, "color_level_offset"_a = py::none(), "refs"_a = 100,
+        "color_share"_a = py::none(), "color_importance"_a = 0.01, "color_level_offset"_a = py::none(), "snap_plane"_a = py::none(), "refs"_a = 100,
         "level_offset"_a = py::none(), "trim_holes"_a = true, "drop_outliers"_a = true, "allow_folds"_a = false, "frames"_a = "auto",
         "area_warp"_a = 0.2, "sphere"_a = py::none(), "threads"_a = py::none(),
-        R"(compress(surfels=None, *, positions=None, normals=None, colors=None, radii=None, bpp=None, bytes=None, max_error=None, color=True, joint_color=False, color_weight=0.1, color_share=None, color_importance=0.01, color_level_offset=None, refs=100, level_offset=None, trim_holes=True, drop_outliers=True, allow_folds=False, frames="auto", area_warp=0.2, sphere=None, threads=None) -> (bytes, dict)
+        R"(compress(surfels=None, *, positions=None, normals=None, colors=None, radii=None, bpp=None, bytes=None, max_error=None, color=True, joint_color=False, color_weight=0.1, color_share=None, color_importance=0.01, color_level_offset=None, snap_plane=None, refs=100, level_offset=None, trim_holes=True, drop_outliers=True, allow_folds=False, frames="auto", area_warp=0.2, sphere=None, threads=None) -> (bytes, dict)
 
 Compresses one connected genus-0 surface to a .sfw stream, byte for byte what `surfelwave compress`
 writes for the same surfels and options (the CLI flag of each option: --bpp, --bytes, --max-error,
@@ -835,6 +838,8 @@ quarter prefix together (twice the time), "local" or "xyz" one of them. level_of
 vertices than surfels; None chooses it per file among -1, 0, +1 (two or three trial files).
 color_level_offset: the colour grid this many levels (0..2) finer than the geometry's; None: with the
 automatic split, 1 is also tried where the colour stream holds a bit per grid vertex, and the better kept.
+snap_plane (--snap-plane): refining the geometry to a finer colour grid, snap the new vertices farther than
+this many nearest-surfel radii off its tangent plane; None: 0.5, and with the automatic split 2 is tried too.
 sphere: an (N, 3) map from map_to_sphere to reuse.
 Every prefix of the stream decodes (decompress(max_bytes=...)).
 The report has the keys of `compress --json` (surfels_in, level, level_trials, grid_vertices, channels, bytes,

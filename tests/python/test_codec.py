@@ -14,7 +14,8 @@ OPTION_SETS = [
      ["--bpp", 1.5, "--no-color", "--xyz-details", "--refs", 60, "--no-trim", "--level-offset", -1]),
     ({"bytes": 900, "frames": "local", "joint_color": True, "color_weight": 0.3},
      ["--bytes", 900, "--local-frames", "--joint-color", "--color-weight", 0.3]),
-    ({"bytes": 800, "color_share": 0.4, "color_level_offset": 1}, ["--bytes", 800, "--color-share", 0.4, "--color-level-offset", 1]),
+    ({"bytes": 800, "color_share": 0.4, "color_level_offset": 1, "snap_plane": 2.0},
+     ["--bytes", 800, "--color-share", 0.4, "--color-level-offset", 1, "--snap-plane", 2.0]),
     ({"bytes": 700, "color_importance": 0.1}, ["--bytes", 700, "--color-importance", 0.1]),
 ]
 
@@ -193,6 +194,8 @@ def test_bad_compress_arguments(blob):
         surfelwave.compress(blob, frames="abc")
     with pytest.raises(ValueError, match="threads: must be at least 1"):
         surfelwave.compress(blob, threads=0)
+    with pytest.raises(ValueError, match="snap_plane: must be positive"):
+        surfelwave.compress(blob, snap_plane=0.0)
     with pytest.raises(TypeError):
         surfelwave.compress(blob, 100)  # the rate is keyword-only
     with pytest.raises(TypeError, match="data: expected bytes"):
