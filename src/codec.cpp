@@ -892,29 +892,11 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
         if (Status s = trial(rung); !s.ok()) return s;
     }
     restore(kept_report);  // the report describes the file kept, not the last one tried
-    const uint16_t share = quantiseShare(kLadder[best]);
     Result<double> d = maskOutliers(file, r.split_distortion, [&] {
-      return splitFile(limit, share, codedStream(limit - r.header_bytes - maskBytes()));
+      return splitFile(limit, quantiseShare(kLadder[best]), codedStream(limit - r.header_bytes - maskBytes()));
     });
     if (!d.ok()) return d.status();
     r.split_distortion = *d;
-    // The frames were chosen on the geometry alone (and its quarter prefix); at the share kept,
-    // the other frames are tried too, with the masks as they now are, and D decides.
-    if (options.frames == DetailFrames::kAuto) {
-      const Candidate chosen = describe();
-      transform(!chosen.local_frames);
-      Result<std::vector<uint8_t>> other = splitFile(limit, share, codedStream(limit - r.header_bytes - maskBytes()));
-      if (!other.ok()) return other.status();
-      Result<double> other_d = distortionOf(*other);
-      if (!other_d.ok()) return other_d.status();
-      ++r.split_trials;
-      if (*other_d < r.split_distortion) {
-        file = std::move(*other);
-        r.split_distortion = *other_d;
-      } else {
-        restore(chosen);
-      }
-    }
   } else {
     Result<std::vector<uint8_t>> fixed = encodeAt(limit);
     if (!fixed.ok()) return fixed.status();

@@ -40,8 +40,7 @@ struct CompressOptions {
   // ladder (0.03 … 0.8, always trying 0.1, 0.25 and 0.5) whose decoded file has the smallest
   //   D = D2 MSE / p² + color_importance · Y MSE
   // (pc_error: symmetric, nearest neighbours, p the input's bounding-box diagonal, Y of BT.709
-  // colours in 0..1): five to seven trial files, each with its own DetailFrames::kAuto choice,
-  // then (with kAuto) the share kept with the other frames, the lower D kept.
+  // colours in 0..1): five to seven trial files, each with its own DetailFrames::kAuto choice.
   double color_share = -1.0;
   double color_importance = 0.01;
   // The colour's grid is this many levels (0..2) finer than the geometry's (the decoder subdivides

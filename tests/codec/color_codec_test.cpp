@@ -300,36 +300,6 @@ TEST(ColorCodec, TheAutomaticSnapReachKeepsTheBetterOfTheTwo) {
                    automatic_report.split_distortion);
 }
 
-TEST(ColorCodec, TheAutomaticSplitTriesTheOtherFramesAtTheShareItKeeps) {
-  // On the crushed map at 600 bytes the frames chosen on the geometry alone have the higher D.
-  for (std::size_t bytes : {600, 2400}) {
-    for (bool crushed : {false, true}) {
-      CompressOptions options;
-      options.bytes = bytes;
-      options.level_offset = 0;
-      options.color_level_offset = 0;
-      options.drop_outliers = false;
-      options.area_warp = 0.0;
-      if (crushed) options.sphere = crushedCapMap(blob());
-      CompressReport automatic;
-      const std::vector<uint8_t> file = compressOrFail(blob(), options, &automatic);
-      // The same share with each frames fixed: the automatic file is the one with the lower D.
-      options.color_share = automatic.color_share;
-      double distortion[2];
-      std::vector<uint8_t> fixed[2];
-      for (bool local : {false, true}) {
-        options.frames = local ? DetailFrames::kLocal : DetailFrames::kXyz;
-        fixed[local] = compressOrFail(blob(), options);
-        distortion[local] = combinedDistortion(blob(), decodeOrFail(fixed[local]), options.color_importance);
-      }
-      const bool local_lower = distortion[1] < distortion[0];
-      EXPECT_EQ(automatic.local_frames, local_lower) << bytes << " " << crushed;
-      EXPECT_EQ(file, fixed[local_lower]) << bytes << " " << crushed;
-      EXPECT_DOUBLE_EQ(automatic.split_distortion, std::min(distortion[0], distortion[1])) << bytes << " " << crushed;
-    }
-  }
-}
-
 // D of the automatic split with the geometry on `level_offset` from J (the file's report).
 double distortionAtLevelOffset(CompressOptions options, int level_offset) {
   options.level_offset = level_offset;
