@@ -1220,7 +1220,8 @@ Result<DecodedSurface> decompress(const uint8_t* data, std::size_t size, const D
                                                    (finer ? "not finer than" : "finer than") + " the grid level " +
                                                    std::to_string(coded_level));
     Result<std::vector<uint8_t>> mask =
-        decodeTrimMask(stream + used, mask_size, mask_level > coded_level ? *Icosphere::get(mask_level) : *coded_grid, mask_level);
+        decodeTrimMask(stream + used, mask_size, mask_level > coded_level ? *Icosphere::get(mask_level) : *coded_grid, mask_level,
+                       header.minor >= 6 ? MaskModel::kNeighbours : MaskModel::kEdgeEnds);
     stream += used + mask_size;
     stream_size -= used + mask_size;
     return mask;

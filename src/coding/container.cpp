@@ -69,7 +69,8 @@ std::vector<uint8_t> writeContainer(ContainerHeader header, const uint8_t* strea
   const bool split = (header.flags & kFlagSplitColor) != 0;
   const std::size_t header_size = containerHeaderSize(c, split);
   // A file is written as the oldest minor version that has its flags.
-  header.minor = std::min<uint8_t>(header.minor, (header.flags & kFlagDeferredMasks) ? 5
+  header.minor = std::min<uint8_t>(header.minor, (header.flags & (kFlagTrimMask | kFlagSnapMask | kFlagOutlierMask)) ? 6
+                                                 : (header.flags & kFlagDeferredMasks) ? 5
                                                  : (header.flags & kFlagOutlierMask) ? 4
                                                  : (header.flags & kFlagSnapMask)  ? 3
                                                  : split                           ? 2

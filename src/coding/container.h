@@ -15,7 +15,7 @@
 namespace surfelwave {
 
 inline constexpr uint8_t kFormatMajor = 1;
-inline constexpr uint8_t kFormatMinor = 5;  // a file is written as the oldest minor version that has its flags (writeContainer)
+inline constexpr uint8_t kFormatMinor = 6;  // a file is written as the oldest minor version that has its flags (writeContainer)
 inline constexpr int kMaxLevel = 10;
 inline constexpr int kMaxChannels = 8;
 
@@ -27,7 +27,8 @@ enum ChannelLayout : uint8_t { kLayoutGeometry = 1, kLayoutColor = 2 };
 // hole mask, a mask of the vertices that geometry refinement above the grid level snaps (§3.3).
 // kFlagOutlierMask (1.4): after those, a mask of the decoded vertices the decoder drops (§3.4).
 // kFlagDeferredMasks (1.5): the snap and outlier masks follow the first P coefficient bytes
-// instead (§3.5), so that a shorter prefix decodes without them.
+// instead (§3.5), so that a shorter prefix decodes without them. Version 1.6 (no new flag): every
+// mask's flags are modelled with their same-level neighbours too (MaskModel::kNeighbours).
 enum ContainerFlags : uint8_t {
   kFlagTrimMask = 1,
   kFlagLocalFrames = 2,

@@ -17,13 +17,18 @@ namespace surfelwave {
 // For every vertex of `grid` (any level ≥ mask_level), the mask-level vertex whose region holds it.
 std::vector<int32_t> trimRegionOwners(const Icosphere& grid, int mask_level);
 
-// trimmed: one flag per mask-level vertex (V_{mask_level} entries). Arithmetic-coded with the
-// flags of each odd vertex's edge ends as context, so a few compact holes cost a few bytes.
-std::vector<uint8_t> encodeTrimMask(const std::vector<uint8_t>& trimmed, const Icosphere& grid, int mask_level);
+// How an odd vertex's flag is modelled: by the flags of its edge ends (format versions 1.1–1.5),
+// or by those and the flagged same-level neighbours coded before it (1.6).
+enum class MaskModel { kEdgeEnds, kNeighbours };
+
+// trimmed: one flag per mask-level vertex (V_{mask_level} entries). Arithmetic-coded in vertex
+// order with a context per `model`, so a few compact holes cost a few bytes.
+std::vector<uint8_t> encodeTrimMask(const std::vector<uint8_t>& trimmed, const Icosphere& grid, int mask_level,
+                                    MaskModel model = MaskModel::kNeighbours);
 
 // Decodes exactly `size` bytes written by encodeTrimMask; kCorruptStream when they do not hold
 // V_{mask_level} flags.
 Result<std::vector<uint8_t>> decodeTrimMask(const uint8_t* data, std::size_t size, const Icosphere& grid,
-                                            int mask_level);
+                                            int mask_level, MaskModel model = MaskModel::kNeighbours);
 
 }  // namespace surfelwave

@@ -202,7 +202,7 @@ TEST(ColorCodec, AFinerColourGridSnapsTheVerticesTheButterflyPutsOffTheSurface) 
   const SurfelSet fine = decodeOrFail(fine_file);
   EXPECT_EQ(coarse_report.snapped_vertices, 0u);
   EXPECT_GT(fine_report.snapped_vertices, 0u);
-  EXPECT_EQ(fine_file[5], 5);  // version 1.5: the snap mask is deferred
+  EXPECT_EQ(fine_file[5], 6);  // version 1.6: the snap mask is deferred, its flags modelled with their neighbours
   ASSERT_EQ(fine.size(), 40962u);
   const double coarse_far = farthestFromTangentPlanes(blob(), coarse), fine_far = farthestFromTangentPlanes(blob(), fine);
   // Unsnapped, the butterfly put a point 0.20 off the surface here (0.034 on the coarse grid).

@@ -5,6 +5,7 @@
 
 #include "blob_fixture.h"
 #include "coding/container.h"
+#include "coding/trim_mask.h"
 #include "sphere/icosphere.h"
 #include "surfelwave/codec.h"
 #include "surfelwave/metrics.h"
@@ -62,7 +63,7 @@ TEST(OutlierMask, TheDecoderDropsTheFlaggedVerticesAndD2Falls) {
   EXPECT_EQ(without.outlier_vertices, 0u);
   EXPECT_EQ(masked->size(), 3000u);  // the mask's bytes come out of the coefficients'
   EXPECT_EQ(unmasked->size(), 3000u);
-  EXPECT_EQ((*masked)[5], 5);  // version 1.5: the mask is deferred
+  EXPECT_EQ((*masked)[5], 6);  // version 1.6: the mask is deferred, its flags modelled with their neighbours
   EXPECT_EQ((*masked)[15] & kFlagOutlierMask, kFlagOutlierMask);
   EXPECT_EQ((*unmasked)[15] & kFlagOutlierMask, 0);
   EXPECT_EQ(without.level, with.level);
@@ -121,13 +122,33 @@ TEST(OutlierMask, PrefixesAndOtherLevelsDecodeAndAWrongMaskLevelIsRefused) {
   DecompressReport shorter;
   ASSERT_TRUE(decodePrefix(header_bytes + 4 + p / 2, shorter).ok());
   EXPECT_TRUE(shorter.masks_cut);
-  // Version 1.4's layout (the mask first, then all the coefficients) decodes to the same surface.
+  // Version 1.4's layout (the mask first, coded with the edge-end model, then all the
+  // coefficients) decodes to the same surface.
   {
-    std::vector<uint8_t> front(stream + 4 + p, stream + 4 + p + with.outlier_mask_bytes);
+    const uint8_t* block = stream + 4 + p;
+    std::size_t size = 0, used = 0;
+    for (int shift = 0;; shift += 7) {
+      size |= std::size_t(block[used] & 0x7F) << shift;
+      if (!(block[used++] & 0x80)) break;
+    }
+    const int mask_level = block[used++];
+    ASSERT_EQ(used + size, with.outlier_mask_bytes);
+    Result<std::vector<uint8_t>> flags = decodeTrimMask(block + used, size, *Icosphere::get(mask_level), mask_level);
+    ASSERT_TRUE(flags.ok()) << flags.status().toString();
+    const std::vector<uint8_t> edge_ends =
+        encodeTrimMask(*flags, *Icosphere::get(mask_level), mask_level, MaskModel::kEdgeEnds);
+    std::vector<uint8_t> front;
+    for (std::size_t left = edge_ends.size(); ; left >>= 7) {
+      front.push_back(uint8_t((left & 0x7F) | (left >= 0x80 ? 0x80 : 0)));
+      if (left < 0x80) break;
+    }
+    front.push_back(uint8_t(mask_level));
+    front.insert(front.end(), edge_ends.begin(), edge_ends.end());
     front.insert(front.end(), stream + 4, stream + 4 + p);
     front.insert(front.end(), stream + 4 + p + with.outlier_mask_bytes, stream + view->stream_available);
     ContainerHeader legacy_header = view->header;
     legacy_header.flags &= uint8_t(~kFlagDeferredMasks);
+    legacy_header.minor = 4;
     const std::vector<uint8_t> legacy = writeContainer(legacy_header, front.data(), front.size());
     ASSERT_EQ(legacy[5], 4);
     Result<DecodedSurface> now = decode(*file), then = decode(legacy);

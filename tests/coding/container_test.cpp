@@ -155,11 +155,12 @@ TEST(Container, TheTrimFlagIsKeptAndUnknownFlagsAreRefused) {
   Result<ContainerView> view = readContainer(file.data(), file.size());
   ASSERT_TRUE(view.ok()) << view.status().toString();
   EXPECT_EQ(view->header.flags, kFlagTrimMask);
-  // Each mask came with a minor version, which the writer sets when the flag is used.
-  for (const auto& [flag, minor] : {std::pair{uint8_t(kFlagSnapMask), 3}, std::pair{uint8_t(kFlagOutlierMask), 4}}) {
+  EXPECT_EQ(file[5], 6);  // 1.6 changed how every mask is coded
+  // The snap and outlier masks came with versions 1.3 and 1.4; a file with them is 1.6 too.
+  for (const uint8_t flag : {uint8_t(kFlagSnapMask), uint8_t(kFlagOutlierMask)}) {
     h.flags = uint8_t(kFlagTrimMask | flag);
     const std::vector<uint8_t> masked = writeContainer(h, stream.data(), stream.size());
-    EXPECT_EQ(masked[5], minor) << "flag " << int(flag);
+    EXPECT_EQ(masked[5], 6) << "flag " << int(flag);
     view = readContainer(masked.data(), masked.size());
     ASSERT_TRUE(view.ok()) << view.status().toString();
     EXPECT_EQ(view->header.flags, kFlagTrimMask | flag);
@@ -172,12 +173,15 @@ TEST(Container, TheTrimFlagIsKeptAndUnknownFlagsAreRefused) {
   EXPECT_NE(refused.status().message().find("unknown header flags 64"), std::string::npos) << refused.status().message();
 }
 
-TEST(Container, DeferredMasksAreVersion1_5AndNeedAMask) {
+TEST(Container, DeferredMasksAreVersion1_6AndNeedAMask) {
   const std::vector<uint8_t> stream = someStream();
   ContainerHeader h = sixChannelHeader();
   h.flags = kFlagOutlierMask | kFlagDeferredMasks;
   const std::vector<uint8_t> file = writeContainer(h, stream.data(), stream.size());
-  EXPECT_EQ(file[5], 5);  // deferred masks came with version 1.5
+  EXPECT_EQ(file[5], 6);  // deferred masks came with version 1.5; every mask is 1.6's since
+  ContainerHeader older = h;
+  older.minor = 5;  // a writer asked for an older version (as a test writes legacy files) keeps it
+  EXPECT_EQ(writeContainer(older, stream.data(), stream.size())[5], 5);
   Result<ContainerView> view = readContainer(file.data(), file.size());
   ASSERT_TRUE(view.ok()) << view.status().toString();
   EXPECT_EQ(view->header.flags, kFlagOutlierMask | kFlagDeferredMasks);

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <random>
 
 namespace surfelwave {
@@ -51,6 +52,38 @@ TEST(TrimMask, CompactHolesRoundTripInAFewBytes) {
     // 10,242 flags: a few bytes per hole boundary, far below one bit per flag.
     EXPECT_LT(bytes.size(), 8u + 40u * std::size_t(holes)) << holes << " holes";
   }
+}
+
+// The new vertices of one refinement flagged in small clusters (where a snap mask flags them):
+// their edge ends are all unflagged, so only the neighbour context sees the clusters. Both models
+// round-trip; the neighbour model spends at most two thirds of the edge-end model's bytes.
+TEST(TrimMask, ClusteredFlagsOfOneLevelCostLessWithTheNeighbourModel) {
+  const auto grid = Icosphere::get(6);
+  const int mask_level = 6;
+  const std::vector<Eigen::Vector3d>& v = grid->vertices();
+  const std::size_t first = Icosphere::vertexCount(5), n = Icosphere::vertexCount(mask_level);
+  std::mt19937 random(11);
+  std::normal_distribution<double> normal;
+  std::vector<uint8_t> flags(n, 0);
+  for (int c = 0; c < 60; ++c) {
+    const Eigen::Vector3d centre = Eigen::Vector3d(normal(random), normal(random), normal(random)).normalized();
+    for (std::size_t i = first; i < n; ++i) flags[i] |= uint8_t(v[i].dot(centre) > 0.9995);
+  }
+  const std::size_t flagged = std::size_t(std::count(flags.begin(), flags.end(), 1));
+  ASSERT_GT(flagged, 300u);
+  std::size_t size[2];
+  for (MaskModel model : {MaskModel::kEdgeEnds, MaskModel::kNeighbours}) {
+    const std::vector<uint8_t> bytes = encodeTrimMask(flags, *grid, mask_level, model);
+    Result<std::vector<uint8_t>> back = decodeTrimMask(bytes.data(), bytes.size(), *grid, mask_level, model);
+    ASSERT_TRUE(back.ok()) << back.status().toString();
+    EXPECT_EQ(*back, flags);
+    size[model == MaskModel::kNeighbours] = bytes.size();
+  }
+  EXPECT_LT(3 * size[1], 2 * size[0]) << size[0] << " against " << size[1] << " bytes for " << flagged << " flags";
+  // Read with the other model, the same bytes give other flags (the model is part of the format).
+  const std::vector<uint8_t> bytes = encodeTrimMask(flags, *grid, mask_level, MaskModel::kNeighbours);
+  Result<std::vector<uint8_t>> other = decodeTrimMask(bytes.data(), bytes.size(), *grid, mask_level, MaskModel::kEdgeEnds);
+  EXPECT_TRUE(!other.ok() || *other != flags);
 }
 
 TEST(TrimMask, TooFewBytesAreACorruptStream) {
