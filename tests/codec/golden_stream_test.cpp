@@ -3,6 +3,11 @@
 // (`generate blob --count 3000 --seed 3`, 2,501 surfels with z below 80 % of its height), at 600 bytes: hole mask and local frames.
 // 1.2: `surfelwave compress` of `generate blob --count 3000 --seed 3` at 900 bytes: colour in its own
 // stream (share 0.6, chosen automatically), local frames.
+// 1.6: the 1.1 input's kind (`generate blob --count 3000 --seed 3 --resolution 64`, the 2,491
+// surfels below 80 % of its height) with a map whose south cap is crushed (the codec tests'
+// crushedCapMap about −z), `--bytes 3000 --sphere MAP --color-share 0.4 --level-offset 0
+// --area-warp 0 --color-level-offset 1`: hole mask, a deferred snap mask of 589 flags, split
+// colour on a finer grid, every mask modelled with its same-level neighbours.
 #include <gtest/gtest.h>
 
 #include <cstring>
@@ -36,7 +41,7 @@ Result<DecodedSurface> decodeFile(const std::string& name, std::size_t size, Dec
   Result<std::string> bytes = readFile(std::string(SURFELWAVE_TEST_DATA) + "/" + name);
   if (!bytes.ok()) return bytes.status();
   EXPECT_EQ(bytes->size(), size);
-  const int minor = name.find("v1.0") != std::string::npos ? 0 : name.find("v1.1") != std::string::npos ? 1 : 2;
+  const int minor = name[std::string("golden-v1.").size()] - '0';
   EXPECT_EQ(uint8_t((*bytes)[5]), minor);
   return decompress(reinterpret_cast<const uint8_t*>(bytes->data()), bytes->size(), {}, report);
 }
@@ -72,6 +77,19 @@ TEST(GoldenStream, Version1_2WithSplitColourDecodesToTheFrozenSurface) {
   EXPECT_EQ(out->surfels.size(), 10242u);
   ASSERT_TRUE(out->surfels.hasColors());
   EXPECT_EQ(surfaceHash(&*out), 0xf70675743605da9eull);
+}
+
+TEST(GoldenStream, Version1_6WithHoleAndSnapMasksDecodesToTheFrozenSurface) {
+  DecompressReport report;
+  Result<DecodedSurface> out = decodeFile("golden-v1.6-open-blob-snap-3000.sfw", 3000, &report);
+  ASSERT_TRUE(out.ok()) << out.status().toString();
+  EXPECT_EQ(report.coded_level, 4);
+  EXPECT_EQ(report.level, 5);
+  EXPECT_EQ(report.snapped_vertices, 589u);
+  EXPECT_EQ(report.trimmed_vertices, 233u);
+  EXPECT_EQ(out->surfels.size() + report.trimmed_vertices, 10242u);
+  ASSERT_TRUE(out->surfels.hasColors());
+  EXPECT_EQ(surfaceHash(&*out), 0x402261a57840464dull);
 }
 
 }  // namespace
