@@ -339,14 +339,14 @@ Eigen::MatrixXd synthesise(Eigen::MatrixXd coded, int coded_level, int level, bo
 constexpr std::size_t kDeferral = 4;
 
 // A mask block, at the start of the stream or deferred (FORMAT.md §3.1, §3.5): its size (LEB128),
-// its level, its flags; decompress reads it back with readMask.
-void appendMaskBlock(const std::vector<uint8_t>& mask, int level, std::vector<uint8_t>& blocks) {
-  for (std::size_t rest = mask.size();; rest >>= 7) {
+// its level (bit 7: the neighbour model), its flags; decompress reads it back with readMask.
+void appendMaskBlock(const CodedMask& mask, int level, std::vector<uint8_t>& blocks) {
+  for (std::size_t rest = mask.bytes.size();; rest >>= 7) {
     blocks.push_back(uint8_t((rest & 0x7F) | (rest > 0x7F ? 0x80 : 0)));
     if (rest <= 0x7F) break;
   }
-  blocks.push_back(uint8_t(level));
-  blocks.insert(blocks.end(), mask.begin(), mask.end());
+  blocks.push_back(uint8_t(level | (mask.model == MaskModel::kNeighbours ? 0x80 : 0)));
+  blocks.insert(blocks.end(), mask.bytes.begin(), mask.bytes.end());
 }
 
 Eigen::RowVectorXd headerMean(const ContainerHeader& header) {
@@ -453,8 +453,8 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
       if (mask_level < 0 || std::find(far.begin(), far.end(), 1) == far.end()) break;
       const std::vector<uint8_t> trimmed = trimFlags(far, *grid, mask_level);
       if (std::find(trimmed.begin(), trimmed.end(), 1) == trimmed.end()) continue;
-      const std::vector<uint8_t> mask = encodeTrimMask(trimmed, *grid, mask_level);
-      if (limit > 0 && mask.size() * std::size_t(share) > budget) continue;
+      const CodedMask mask = encodeTrimMaskCheaper(trimmed, *grid, mask_level);
+      if (limit > 0 && mask.bytes.size() * std::size_t(share) > budget) continue;
       appendMaskBlock(mask, mask_level, front_blocks);
       kept = keptVertices(*grid, mask_level, trimmed);
       trimmed_regions = trimmed;
@@ -512,11 +512,10 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
       }
     }
     const std::size_t count = std::size_t(std::count(snapped.begin(), snapped.end(), 1));
-    const std::vector<uint8_t> mask =
-        count > 0 ? encodeTrimMask(snapped, *Icosphere::get(color_level), color_level) : std::vector<uint8_t>{};
+    const CodedMask mask = count > 0 ? encodeTrimMaskCheaper(snapped, *Icosphere::get(color_level), color_level) : CodedMask{};
     // At most an eighth of the budget: else the refinement is left as it is.
     const std::size_t budget = limit > r.header_bytes + maskBytes() ? limit - r.header_bytes - maskBytes() : 0;
-    if (count > 0 && (limit == 0 || 8 * mask.size() <= budget)) {
+    if (count > 0 && (limit == 0 || 8 * mask.bytes.size() <= budget)) {
       r.snapped_vertices = count;
       appendMaskBlock(mask, color_level, deferred_blocks);
       r.snap_mask_bytes = deferred_blocks.size();
@@ -768,7 +767,7 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
       std::vector<uint8_t> flags(Icosphere::vertexCount(surface_level), 0);
       for (std::size_t k = 0; k < count; ++k) flags[vertex_of[chosen[k]]] = 1;
       std::vector<uint8_t> block;
-      appendMaskBlock(encodeTrimMask(flags, *Icosphere::get(surface_level), surface_level), surface_level, block);
+      appendMaskBlock(encodeTrimMaskCheaper(flags, *Icosphere::get(surface_level), surface_level), surface_level, block);
       if (32 * block.size() > budget) continue;
       deferred_blocks.insert(deferred_blocks.end(), block.begin(), block.end());
       header.flags |= kFlagOutlierMask;
@@ -1211,7 +1210,10 @@ Result<DecodedSurface> decompress(const uint8_t* data, std::size_t size, const D
     used += 2;  // the last size byte and the level
     if (stream_size < used + mask_size)
       return Status(ErrorCode::kTruncated, std::string("cut inside the ") + what + ", before the first coefficient");
-    mask_level = stream[used - 1];
+    // Since 1.6 bit 7 of the level byte says which model codes the flags.
+    const bool models = header.minor >= 6;
+    const MaskModel model = models && (stream[used - 1] & 0x80) ? MaskModel::kNeighbours : MaskModel::kEdgeEnds;
+    mask_level = models ? stream[used - 1] & 0x7F : stream[used - 1];
     if (required >= 0 && mask_level != required)
       return Status(ErrorCode::kCorruptStream, std::string(what) + " level " + std::to_string(mask_level) + " is not " +
                                                    required_name + " " + std::to_string(required));
@@ -1220,8 +1222,7 @@ Result<DecodedSurface> decompress(const uint8_t* data, std::size_t size, const D
                                                    (finer ? "not finer than" : "finer than") + " the grid level " +
                                                    std::to_string(coded_level));
     Result<std::vector<uint8_t>> mask =
-        decodeTrimMask(stream + used, mask_size, mask_level > coded_level ? *Icosphere::get(mask_level) : *coded_grid, mask_level,
-                       header.minor >= 6 ? MaskModel::kNeighbours : MaskModel::kEdgeEnds);
+        decodeTrimMask(stream + used, mask_size, mask_level > coded_level ? *Icosphere::get(mask_level) : *coded_grid, mask_level, model);
     stream += used + mask_size;
     stream_size -= used + mask_size;
     return mask;

@@ -83,6 +83,12 @@ std::vector<uint8_t> encodeTrimMask(const std::vector<uint8_t>& trimmed, const I
   return out;
 }
 
+CodedMask encodeTrimMaskCheaper(const std::vector<uint8_t>& trimmed, const Icosphere& grid, int mask_level) {
+  CodedMask edge_ends{encodeTrimMask(trimmed, grid, mask_level, MaskModel::kEdgeEnds), MaskModel::kEdgeEnds};
+  CodedMask neighbours{encodeTrimMask(trimmed, grid, mask_level, MaskModel::kNeighbours), MaskModel::kNeighbours};
+  return neighbours.bytes.size() < edge_ends.bytes.size() ? neighbours : edge_ends;
+}
+
 Result<std::vector<uint8_t>> decodeTrimMask(const uint8_t* data, std::size_t size, const Icosphere& grid,
                                             int mask_level, MaskModel model) {
   std::vector<uint8_t> flags(Icosphere::vertexCount(mask_level), 0);

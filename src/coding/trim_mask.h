@@ -18,13 +18,21 @@ namespace surfelwave {
 std::vector<int32_t> trimRegionOwners(const Icosphere& grid, int mask_level);
 
 // How an odd vertex's flag is modelled: by the flags of its edge ends (format versions 1.1–1.5),
-// or by those and the flagged same-level neighbours coded before it (1.6).
+// or by those and the flagged same-level neighbours coded before it (1.6, chosen per mask).
 enum class MaskModel { kEdgeEnds, kNeighbours };
 
 // trimmed: one flag per mask-level vertex (V_{mask_level} entries). Arithmetic-coded in vertex
 // order with a context per `model`, so a few compact holes cost a few bytes.
 std::vector<uint8_t> encodeTrimMask(const std::vector<uint8_t>& trimmed, const Icosphere& grid, int mask_level,
                                     MaskModel model = MaskModel::kNeighbours);
+
+// The flags coded with whichever model takes fewer bytes (the edge-end model on a tie): a mask
+// of a few flags pays for the neighbour model's six extra contexts.
+struct CodedMask {
+  std::vector<uint8_t> bytes;
+  MaskModel model = MaskModel::kEdgeEnds;
+};
+CodedMask encodeTrimMaskCheaper(const std::vector<uint8_t>& trimmed, const Icosphere& grid, int mask_level);
 
 // Decodes exactly `size` bytes written by encodeTrimMask; kCorruptStream when they do not hold
 // V_{mask_level} flags.

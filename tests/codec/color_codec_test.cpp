@@ -215,8 +215,8 @@ TEST(ColorCodec, AFinerColourGridSnapsTheVerticesTheButterflyPutsOffTheSurface) 
   std::vector<uint8_t> stream(view->stream, view->stream + view->stream_available);
   std::size_t at = 4 + (std::size_t(stream[0]) | std::size_t(stream[1]) << 8 | std::size_t(stream[2]) << 16);
   while (stream[at] & 0x80) ++at;
-  ASSERT_EQ(stream[at + 1], 6);
-  stream[at + 1] = 7;
+  ASSERT_EQ(stream[at + 1] & 0x7F, 6);  // bit 7: the model of the flags
+  stream[at + 1] = uint8_t((stream[at + 1] & 0x80) | 7);
   const std::vector<uint8_t> wrong_level = writeContainer(view->header, stream.data(), stream.size());
   Result<DecodedSurface> refused = decompress(wrong_level.data(), wrong_level.size());
   ASSERT_FALSE(refused.ok());

@@ -131,9 +131,10 @@ TEST(OutlierMask, PrefixesAndOtherLevelsDecodeAndAWrongMaskLevelIsRefused) {
       size |= std::size_t(block[used] & 0x7F) << shift;
       if (!(block[used++] & 0x80)) break;
     }
-    const int mask_level = block[used++];
+    const int mask_level = block[used] & 0x7F;  // bit 7: the neighbour model
+    const MaskModel model = block[used++] & 0x80 ? MaskModel::kNeighbours : MaskModel::kEdgeEnds;
     ASSERT_EQ(used + size, with.outlier_mask_bytes);
-    Result<std::vector<uint8_t>> flags = decodeTrimMask(block + used, size, *Icosphere::get(mask_level), mask_level);
+    Result<std::vector<uint8_t>> flags = decodeTrimMask(block + used, size, *Icosphere::get(mask_level), mask_level, model);
     ASSERT_TRUE(flags.ok()) << flags.status().toString();
     const std::vector<uint8_t> edge_ends =
         encodeTrimMask(*flags, *Icosphere::get(mask_level), mask_level, MaskModel::kEdgeEnds);
@@ -176,8 +177,8 @@ TEST(OutlierMask, PrefixesAndOtherLevelsDecodeAndAWrongMaskLevelIsRefused) {
   std::vector<uint8_t> rewritten(stream, stream + view->stream_available);
   std::size_t at = 4 + p;
   while (rewritten[at] & 0x80) ++at;
-  ASSERT_EQ(rewritten[at + 1], with.level);
-  rewritten[at + 1] = uint8_t(with.level + 1);
+  ASSERT_EQ(rewritten[at + 1] & 0x7F, with.level);  // bit 7: the model of the flags
+  rewritten[at + 1] = uint8_t((rewritten[at + 1] & 0x80) | (with.level + 1));
   const std::vector<uint8_t> wrong_level = writeContainer(view->header, rewritten.data(), rewritten.size());
   Result<DecodedSurface> refused = decode(wrong_level);
   ASSERT_FALSE(refused.ok());

@@ -80,10 +80,36 @@ TEST(TrimMask, ClusteredFlagsOfOneLevelCostLessWithTheNeighbourModel) {
     size[model == MaskModel::kNeighbours] = bytes.size();
   }
   EXPECT_LT(3 * size[1], 2 * size[0]) << size[0] << " against " << size[1] << " bytes for " << flagged << " flags";
+  const CodedMask cheaper = encodeTrimMaskCheaper(flags, *grid, mask_level);
+  EXPECT_EQ(cheaper.model, MaskModel::kNeighbours);
+  EXPECT_EQ(cheaper.bytes.size(), size[1]);
   // Read with the other model, the same bytes give other flags (the model is part of the format).
   const std::vector<uint8_t> bytes = encodeTrimMask(flags, *grid, mask_level, MaskModel::kNeighbours);
   Result<std::vector<uint8_t>> other = decodeTrimMask(bytes.data(), bytes.size(), *grid, mask_level, MaskModel::kEdgeEnds);
   EXPECT_TRUE(!other.ok() || *other != flags);
+}
+
+// A few scattered flags: the cheaper coding is whichever model's bytes are fewer, the edge-end
+// model on a tie, and it decodes with that model.
+TEST(TrimMask, TheCheaperCodingKeepsTheShorterModel) {
+  const auto grid = Icosphere::get(4);
+  const std::size_t n = Icosphere::vertexCount(4);
+  int neighbour_wins = 0, edge_end_wins = 0;
+  for (int seed = 0; seed < 20; ++seed) {
+    std::mt19937 draw{std::uint32_t(seed)};
+    std::vector<uint8_t> flags(n, 0);
+    for (int k = 0; k < 1 + seed; ++k) flags[12 + draw() % (n - 12)] = 1;
+    const std::size_t edge_ends = encodeTrimMask(flags, *grid, 4, MaskModel::kEdgeEnds).size();
+    const std::size_t neighbours = encodeTrimMask(flags, *grid, 4, MaskModel::kNeighbours).size();
+    const CodedMask cheaper = encodeTrimMaskCheaper(flags, *grid, 4);
+    EXPECT_EQ(cheaper.bytes.size(), std::min(edge_ends, neighbours)) << seed;
+    EXPECT_EQ(cheaper.model, neighbours < edge_ends ? MaskModel::kNeighbours : MaskModel::kEdgeEnds) << seed;
+    (cheaper.model == MaskModel::kNeighbours ? neighbour_wins : edge_end_wins) += 1;
+    Result<std::vector<uint8_t>> back = decodeTrimMask(cheaper.bytes.data(), cheaper.bytes.size(), *grid, 4, cheaper.model);
+    ASSERT_TRUE(back.ok()) << back.status().toString();
+    EXPECT_EQ(*back, flags) << seed;
+  }
+  EXPECT_GT(edge_end_wins, 0);
 }
 
 TEST(TrimMask, TooFewBytesAreACorruptStream) {
