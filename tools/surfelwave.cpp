@@ -72,8 +72,7 @@ struct OutputOptions {
 };
 
 sw::Status checkPlyOutput(const std::string& path) {
-  const std::string ext = std::filesystem::path(path).extension().string();
-  if (ext != ".ply" && ext != ".PLY")
+  if (sw::lowerCaseExtension(path) != ".ply")
     return sw::Status(sw::ErrorCode::kInvalidArgument, path + ": output must be a .ply file");
   return sw::Status();
 }
@@ -182,9 +181,7 @@ int runInfoStream(const std::string& path, bool json) {
 }
 
 int runInfo(const std::string& path, const std::string& texture_path, bool json) {
-  std::string ext = std::filesystem::path(path).extension().string();
-  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
-  if (ext == ".sfw") return runInfoStream(path, json);
+  if (sw::lowerCaseExtension(path) == ".sfw") return runInfoStream(path, json);
   const auto start = std::chrono::steady_clock::now();
   sw::ReadReport report;
   sw::Result<sw::Mesh> mesh = readMeshWithTexture(path, texture_path, report);
@@ -790,8 +787,7 @@ struct BatchEntry {
 constexpr const char* kManifestName = "manifest.json";
 
 bool isBatchInput(const std::filesystem::path& path) {
-  std::string ext = path.extension().string();
-  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
+  const std::string ext = sw::lowerCaseExtension(path.string());
   return ext == ".ply" || ext == ".obj" || ext == ".off" || ext == ".pts";
 }
 
@@ -1040,8 +1036,7 @@ int runRender(const RenderArgs& a) {
     return usage("--range must be MIN,MAX with MIN < MAX, got '" + a.range + "'");
   if (a.color == "error" && a.ref.empty()) return usage("--color error needs --ref REF");
   if (a.color == "attr" && a.attribute.empty()) return usage("--color attr needs --attribute NAME");
-  const std::string ext = std::filesystem::path(a.out).extension().string();
-  if (ext != ".png" && ext != ".PNG")
+  if (sw::lowerCaseExtension(a.out) != ".png")
     return fail(sw::Status(sw::ErrorCode::kInvalidArgument, a.out + ": output must be a .png file"));
   using Coloring = sw::RenderOptions::Coloring;
   options.coloring = a.color == "color"     ? Coloring::kColor

@@ -96,5 +96,7 @@ std::string encodePly(const SurfelSet& surfels, const std::vector<std::array<uin
 Status writeFileAtomic(const std::string& path, const std::string& bytes);
 // Reads a whole file; kFileNotFound / kFileRead name the path.
 Result<std::string> readFile(const std::string& path);
+// The path's extension with its dot, lower-cased (".ply" for "a/B.PLY"; "" without one).
+std::string lowerCaseExtension(const std::string& path);
 
 }  // namespace surfelwave

@@ -1,3 +1,4 @@
+#include <cctype>
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
@@ -8,6 +9,12 @@
 #include "surfelwave/io.h"
 
 namespace surfelwave {
+
+std::string lowerCaseExtension(const std::string& path) {
+  std::string ext = std::filesystem::path(path).extension().string();
+  for (char& ch : ext) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
+  return ext;
+}
 
 Result<std::string> readFile(const std::string& path) {
   std::error_code ec;

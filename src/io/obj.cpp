@@ -525,7 +525,7 @@ void ObjParser::loadTexture() {
     warnings_.push_back("texture " + mesh_.texture_path + " (map_Kd of '" + chosen->name + "') not found");
     return;
   }
-  if (lowerAscii(texture.extension().string()) != ".png") {
+  if (lowerCaseExtension(texture.string()) != ".png") {
     warnings_.push_back("texture " + mesh_.texture_path + " is not a PNG; not loaded");
     return;
   }
