@@ -1024,6 +1024,8 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
     return Status(ErrorCode::kInvalidArgument, "compress: the colour share must be below 1 (negative: automatic)");
   if (split_input && !(options.color_importance >= 0.0))
     return Status(ErrorCode::kInvalidArgument, "compress: the colour importance must not be negative");
+  if (options.snap_plane_factor && !(*options.snap_plane_factor > 0.0 && std::isfinite(*options.snap_plane_factor)))
+    return Status(ErrorCode::kInvalidArgument, "compress: the snap reach must be positive and finite");
   if (!((hi - lo).norm() > 0.0)) return Status(ErrorCode::kInvalidArgument, "compress: all surfels are at one point");
   clock.begin("map", 0.05);
   Result<SphereMap> map = SphereMap{};

@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 
 #include "blob_fixture.h"
 #include "coding/container.h"
@@ -246,6 +247,14 @@ TEST(ColorCodec, TheAutomaticColourLevelKeepsTheBetterOfTheTwo) {
   EXPECT_EQ(automatic_report.color_level, distortion[1] < distortion[0] ? 6 : 5);
   EXPECT_DOUBLE_EQ(combinedDistortion(blob(), decodeOrFail(automatic), options.color_importance),
                    automatic_report.split_distortion);
+  // A reach that is not a positive finite number is refused.
+  for (double bad : {0.0, -1.0, std::numeric_limits<double>::infinity(), std::nan("")}) {
+    options.snap_plane_factor = bad;
+    Result<std::vector<uint8_t>> refused = compress(blob(), options);
+    ASSERT_FALSE(refused.ok()) << bad;
+    EXPECT_EQ(refused.status().code(), ErrorCode::kInvalidArgument) << bad;
+    EXPECT_NE(refused.status().message().find("snap reach"), std::string::npos) << refused.status().message();
+  }
 }
 
 SurfelSet decodeAtLevel(const std::vector<uint8_t>& file, int level) {

@@ -49,6 +49,24 @@ def cli_stream(blob_ply, data_dir, cli):
     return out, report
 
 
+def crushed_cap_map(positions):
+    """The blob's radial projection with the cap within 3/4 radian of +z crushed to 1/20 of that
+    angle (the C++ tests' crushedCapMap): the finer colour grid's new vertices there need snapping."""
+    u = positions / np.linalg.norm(positions, axis=1, keepdims=True)
+    theta, phi = np.arccos(np.clip(u[:, 2], -1.0, 1.0)), np.arctan2(u[:, 1], u[:, 0])
+    crushed = np.where(theta < 0.75, 0.05 * theta, 0.05 * 0.75 + (theta - 0.75) * (math.pi - 0.05 * 0.75) / (math.pi - 0.75))
+    return np.stack([np.sin(crushed) * np.cos(phi), np.sin(crushed) * np.sin(phi), np.cos(crushed)], axis=1)
+
+
+def test_snap_plane_reaches_the_encoder(blob):
+    # On the radial map the option set above snaps nothing; on a crushed map the wider reach snaps fewer.
+    options = dict(bytes=800, color_share=0.4, color_level_offset=1, sphere=crushed_cap_map(blob["positions"]))
+    _, near = surfelwave.compress(blob, snap_plane=0.5, **options)
+    _, far = surfelwave.compress(blob, snap_plane=2.0, **options)
+    assert near["snapped_vertices"] > far["snapped_vertices"]
+    assert near["snap_mask_bytes"] > far["snap_mask_bytes"]
+
+
 @pytest.mark.parametrize("options,flags", OPTION_SETS[1:], ids=["bpp-xyz-nocolor", "bytes-local-joint", "share-fine", "importance"])
 def test_compress_is_byte_identical_to_the_cli(blob, blob_ply, tmp_path, cli, options, flags):
     out = tmp_path / "cli.sfw"
