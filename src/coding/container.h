@@ -27,8 +27,8 @@ enum ChannelLayout : uint8_t { kLayoutGeometry = 1, kLayoutColor = 2 };
 // hole mask, a mask of the vertices that geometry refinement above the grid level snaps (§3.3).
 // kFlagOutlierMask (1.4): after those, a mask of the decoded vertices the decoder drops (§3.4).
 // kFlagDeferredMasks (1.5): the snap and outlier masks follow the first P coefficient bytes
-// instead (§3.5), so that a shorter prefix decodes without them. Version 1.6 (no new flag): every
-// mask's flags are modelled with their same-level neighbours too (MaskModel::kNeighbours).
+// instead (§3.5), so that a shorter prefix decodes without them. Version 1.6 (no new flag): a mask's
+// flags may be modelled with their same-level neighbours too, per bit 7 of its level byte (§3.1).
 enum ContainerFlags : uint8_t {
   kFlagTrimMask = 1,
   kFlagLocalFrames = 2,
