@@ -247,14 +247,6 @@ TEST(ColorCodec, TheAutomaticColourLevelKeepsTheBetterOfTheTwo) {
   EXPECT_EQ(automatic_report.color_level, distortion[1] < distortion[0] ? 6 : 5);
   EXPECT_DOUBLE_EQ(combinedDistortion(blob(), decodeOrFail(automatic), options.color_importance),
                    automatic_report.split_distortion);
-  // A reach that is not a positive finite number is refused.
-  for (double bad : {0.0, -1.0, std::numeric_limits<double>::infinity(), std::nan("")}) {
-    options.snap_plane_factor = bad;
-    Result<std::vector<uint8_t>> refused = compress(blob(), options);
-    ASSERT_FALSE(refused.ok()) << bad;
-    EXPECT_EQ(refused.status().code(), ErrorCode::kInvalidArgument) << bad;
-    EXPECT_NE(refused.status().message().find("snap reach"), std::string::npos) << refused.status().message();
-  }
 }
 
 SurfelSet decodeAtLevel(const std::vector<uint8_t>& file, int level) {
@@ -307,6 +299,18 @@ TEST(ColorCodec, TheAutomaticSnapReachKeepsTheBetterOfTheTwo) {
   EXPECT_EQ(automatic_report.snapped_vertices, distortion[1] < distortion[0] ? snapped[1] : snapped[0]);
   EXPECT_DOUBLE_EQ(combinedDistortion(blob(), decodeOrFail(automatic), options.color_importance),
                    automatic_report.split_distortion);
+}
+
+TEST(ColorCodec, ASnapReachThatIsNotPositiveAndFiniteIsRefused) {
+  CompressOptions options;
+  options.bytes = 900;
+  for (double bad : {0.0, -1.0, std::numeric_limits<double>::infinity(), std::nan("")}) {
+    options.snap_plane_factor = bad;
+    Result<std::vector<uint8_t>> refused = compress(blob(), options);
+    ASSERT_FALSE(refused.ok()) << bad;
+    EXPECT_EQ(refused.status().code(), ErrorCode::kInvalidArgument) << bad;
+    EXPECT_NE(refused.status().message().find("snap reach"), std::string::npos) << refused.status().message();
+  }
 }
 
 // D of the automatic split with the geometry on `level_offset` from J (the file's report).
