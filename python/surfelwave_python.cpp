@@ -682,13 +682,23 @@ py::tuple pyMapToSphere(py::object surfels, std::size_t refs, bool baseline, boo
   }
   py::dict stress;
   for (const sw::StressStep& step : report.mds.stress) stress[py::str(step.step)] = step.stress;
-  for (const sw::StressStep& step : report.fold_free.stress) stress[py::str("fold_free_" + step.step)] = step.stress;
+  py::list fold_free_steps;
+  for (const sw::StressStep& step : report.fold_free.stress) {
+    stress[py::str("fold_free_" + step.step)] = step.stress;
+    py::dict d;
+    d["step"] = step.step;
+    d["stress"] = number(step.stress);
+    d["ms"] = step.ms;
+    d["newton_steps"] = step.newton_steps;
+    fold_free_steps.append(d);
+  }
   py::dict r;
   r["refs"] = report.references;
   r["mapping_error_rms"] = number(report.mapping_error_rms);
   r["folded_fraction"] = number(report.folded_fraction);
   r["folded_before_repair"] = number(report.fold_free.folded_before);
   r["stress"] = stress;
+  r["fold_free_steps"] = fold_free_steps;
   r["scale"] = number(map.scale);
   r["coverage"] = number(report.mds.coverage);
   r["steps"] = stagesDict(report.steps);
@@ -904,7 +914,8 @@ its length. The graph path, straightened on the surface when refine=True. Option
 Maps a genus-0 surfel set onto the unit sphere (dense spherical MDS of `refs` farthest-point references,
 then fold removal unless keep_folds): (N, 3) unit vectors, one per surfel, as `surfelwave map` writes in
 u_x u_y u_z, and a report with the keys of `map --json` (refs, mapping_error_rms, folded_fraction,
-folded_before_repair, stress, scale, coverage, steps {step: ms}, ms) plus "mapping_error" (N,), eq. 3 per surfel.
+folded_before_repair, stress, fold_free_steps [{step, stress, ms, newton_steps}], scale, coverage,
+steps {step: ms}, ms) plus "mapping_error" (N,), eq. 3 per surfel.
 scale: "fitted", "farthest-pair" or "median". baseline: the paper's Table 4 baseline. Missing normals
 and radii are estimated. Cost: refs Dijkstra runs and O(refs * N) per MDS sweep.)");
 

@@ -429,13 +429,19 @@ int runMap(const MapArgs& a, const OutputOptions& output) {
   if (sw::Status s = sw::writePly(a.out, *surfels, output.ply()); !s.ok()) return fail(s);
   JsonObject stress;
   for (const sw::StressStep& step : report.mds.stress) stress.add(step.step, step.stress);
-  for (const sw::StressStep& step : report.fold_free.stress) stress.add("fold_free_" + step.step, step.stress);
+  std::vector<JsonObject> fold_free_steps;
+  for (const sw::StressStep& step : report.fold_free.stress) {
+    stress.add("fold_free_" + step.step, step.stress);
+    fold_free_steps.push_back(
+        JsonObject().add("step", step.step).add("stress", step.stress).add("ms", step.ms).add("newton_steps", step.newton_steps));
+  }
   JsonObject j;
   j.add("refs", report.references)
       .add("mapping_error_rms", report.mapping_error_rms)
       .add("folded_fraction", report.folded_fraction)
       .add("folded_before_repair", report.fold_free.folded_before)
       .add("stress", stress)
+      .add("fold_free_steps", fold_free_steps)
       .add("scale", map->scale)
       .add("coverage", report.mds.coverage)
       .add("steps", stagesJson(report.steps))

@@ -68,6 +68,8 @@ enum class GeodesicScale {
 struct StressStep {
   std::string step;  // "references", "initial", "separable", "relaxed", "restart"
   double stress = 0.0;
+  double ms = 0.0;       // fold-free map: time since its start when the step ended
+  int newton_steps = 0;  // fold-free map: Newton steps taken since its start
 };
 
 struct SphericalMdsOptions {
@@ -101,6 +103,9 @@ Result<SpherePoints> baselineSphericalMds(const ReferenceSet& refs, const Spheri
 struct FoldFreeOptions {
   int max_iterations = 500;
   double barrier_weight = 0.01;  // μ of the conformality barrier μ log² q against the stress (larger: less anisotropic)
+  // A relaxation stops when its energy falls by less than this relative amount over ten Newton
+  // steps (the multilevel subset's, which every finer step starts from, at most 1e-5).
+  double relax_stop = 1e-4;
   uint64_t seed = 1;
 };
 struct FoldFreeReport {

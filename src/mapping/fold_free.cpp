@@ -95,6 +95,10 @@ constexpr double kMaxStepRad = 0.2;    // largest point move per line-search tri
 constexpr std::size_t kMultilevelMin = 20000;  // from this many surfels, solve on a subset first
 constexpr std::size_t kCoarseTarget = 5000;    // its size
 constexpr int kFineIterations = 10;            // Newton steps on all surfels after the subset
+// Runs that must end fold-free, and the subset's relaxation, whose map every finer step starts
+// from, stop when the energy falls by less than this over ten steps; other relaxations stop at
+// FoldFreeOptions::relax_stop.
+constexpr double kStrictStop = 1e-5;
 // Above this many surfels the full-set fallback of 4 is not tried: its sparse LDLT of the graph
 // Laplacian fills in beyond reach (1.28M surfels: over 7.5 GB and still factorising after 5 min).
 constexpr std::size_t kDirectHarmonicMax = 400000;
@@ -928,9 +932,9 @@ struct Minimizer {
 
   // Minimises the objective over its free points of x, at most max_iterations Newton steps;
   // stops early when `done` says so (checked after each accepted step) or when the energy has
-  // fallen by less than a relative 1e-5 over ten steps.
+  // fallen by less than a relative `stall` over ten steps.
   template <class Done>
-  MinimizeResult run(Objective& objective, SpherePoints& x, int max_iterations, Done&& done) {
+  MinimizeResult run(Objective& objective, SpherePoints& x, int max_iterations, double stall, Done&& done) {
     const std::vector<uint32_t>& free = objective.freePoints();
     const std::size_t m = free.size();
     MinimizeResult result;
@@ -995,11 +999,12 @@ struct Minimizer {
       energy = new_energy;
       result.iterations = it + 1;
       result.energy = energy;
+      ++total_steps;
       history.push_back(energy);
       if (done()) break;
       if (history.size() > 10) {
         const double old = history[history.size() - 11];
-        if (old - energy <= 1e-5 * std::abs(old)) break;
+        if (old - energy <= stall * std::abs(old)) break;
       }
     }
     return result;
@@ -1052,6 +1057,7 @@ struct Minimizer {
   std::vector<int32_t> slot_of;
   SpherePoints trial;
   BlockSum sum;
+  int total_steps = 0;  // accepted Newton steps over every run
 };
 
 // ---- Step 1: harmonic start ----
@@ -1340,7 +1346,7 @@ struct RepairOutcome {
 
 // Untangles and relaxes the folded surfels of x with `rings` graph rings around them free.
 RepairOutcome repairFolds(const LocalMaps& maps, Objective& objective, Minimizer& minimizer, SpherePoints& x,
-                          int max_iterations, std::size_t max_free) {
+                          int max_iterations, std::size_t max_free, double relax_stop) {
   const SurfelGraph& graph = *maps.graph;
   RepairOutcome outcome;
   for (int rings : {2, 4, 8, 16}) {
@@ -1369,10 +1375,10 @@ RepairOutcome repairFolds(const LocalMaps& maps, Objective& objective, Minimizer
     // Untangle only if the refill (or the references' moves) left folds.
     if (!(objective.energy(x) < kInf)) {
       objective.setPenalty(Penalty::kUntangle);
-      minimizer.run(objective, x, max_iterations, [&] { return objective.minQ() > 0.0; });
+      minimizer.run(objective, x, max_iterations, kStrictStop, [&] { return objective.minQ() > 0.0; });
       objective.setPenalty(Penalty::kBarrier);
     }
-    if (objective.energy(x) < kInf) minimizer.run(objective, x, max_iterations, [] { return false; });
+    if (objective.energy(x) < kInf) minimizer.run(objective, x, max_iterations, relax_stop, [] { return false; });
   }
   std::vector<uint8_t> bad = badMask(maps, x, 0.0);
   outcome.clean = std::none_of(bad.begin(), bad.end(), [](uint8_t b) { return b != 0; });
@@ -1502,11 +1508,13 @@ Result<SpherePoints> foldFreeMap(const SurfelSet& surfels, const SurfelGraph& gr
   FoldFreeReport local_report;
   FoldFreeReport& rep = report ? *report : local_report;
   rep = FoldFreeReport{};
-  auto log = [&](const char* step, const SpherePoints& x) { rep.stress.push_back({step, referenceStress(refs, x, scale)}); };
-
   const LocalMaps maps = buildLocalMaps(surfels, graph);
   Objective objective(maps, refs, scale, options.barrier_weight);
   Minimizer minimizer;
+  auto log = [&](const char* step, const SpherePoints& x) {
+    const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+    rep.stress.push_back({step, referenceStress(refs, x, scale), ms, minimizer.total_steps});
+  };
   minimizer.graph = &graph;
   const int iterations = std::max(options.max_iterations, 1);
   const int repair_iterations = std::min(iterations, 200);
@@ -1535,13 +1543,20 @@ Result<SpherePoints> foldFreeMap(const SurfelSet& surfels, const SurfelGraph& gr
       for (std::size_t k = 0; k < chosen.size(); ++k) coarse_refs.distances[t * chosen.size() + k] = refs.row(t)[chosen[k]];
     }
     FoldFreeReport coarse_report;
-    Result<SpherePoints> coarse_map = foldFreeMap(coarse, coarse_graph, coarse_refs, scale, {}, options, &coarse_report);
+    FoldFreeOptions coarse_options = options;
+    coarse_options.relax_stop = std::min(options.relax_stop, kStrictStop);
+    Result<SpherePoints> coarse_map =
+        foldFreeMap(coarse, coarse_graph, coarse_refs, scale, {}, coarse_options, &coarse_report);
     if (!coarse_map.ok()) return coarse_map.status();
     if (coarse_report.folded_after > 0.0)
       return Status(ErrorCode::kInvalidArgument, "fold-free map: the map of a subset of " + std::to_string(chosen.size()) +
                                                      " surfels stays folded");
+    const double coarse_start =
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count() - coarse_report.ms;
     for (const StressStep& step : coarse_report.stress)
-      rep.stress.push_back({(first ? "coarse-" : "rebuilt-coarse-") + step.step, step.stress});
+      rep.stress.push_back({(first ? "coarse-" : "rebuilt-coarse-") + step.step, step.stress, coarse_start + step.ms,
+                            minimizer.total_steps + step.newton_steps});
+    minimizer.total_steps += coarse_report.stress.empty() ? 0 : coarse_report.stress.back().newton_steps;
     // Prolongation: every other surfel placed by the first-order (least-squares local) maps of
     // the kept surfels of its own and its neighbours' cells, blended by inverse squared distance.
     // (Harmonic interpolation between the kept surfels folds where the map is anisotropic.)
@@ -1588,19 +1603,19 @@ Result<SpherePoints> foldFreeMap(const SurfelSet& surfels, const SurfelGraph& gr
         objective.setPenalty(Penalty::kUntangle);
         objective.setStress(false);
         minimizer.cg_iterations = 10;
-        minimizer.run(objective, x, repair_iterations, [&] { return objective.minQ() > 0.0; });
+        minimizer.run(objective, x, repair_iterations, kStrictStop, [&] { return objective.minQ() > 0.0; });
         minimizer.cg_iterations = 50;
         objective.setStress(true);
         log(first ? "untangled" : "rebuilt-untangled", x);
       }
     }
-    const RepairOutcome outcome = repairFolds(maps, objective, minimizer, x, repair_iterations, max_local);
+    const RepairOutcome outcome = repairFolds(maps, objective, minimizer, x, repair_iterations, max_local, options.relax_stop);
     if (outcome.freed > 0) log(first ? "repaired" : "rebuilt-repaired", x);
     objective.setFree(all);
     objective.setPenalty(Penalty::kBarrier);
     if (objective.energy(x) < kInf) {
       minimizer.cg_iterations = 10;
-      minimizer.run(objective, x, std::min(iterations, kFineIterations), [] { return false; });
+      minimizer.run(objective, x, std::min(iterations, kFineIterations), options.relax_stop, [] { return false; });
       minimizer.cg_iterations = 50;
       log(first ? "relaxed" : "rebuilt-relaxed", x);
     }
@@ -1630,13 +1645,13 @@ Result<SpherePoints> foldFreeMap(const SurfelSet& surfels, const SurfelGraph& gr
     log(first ? "harmonic" : "rebuilt-harmonic", x);
     centreByMobius(maps, x);
     log(first ? "centred" : "rebuilt-centred", x);
-    const RepairOutcome outcome = repairFolds(maps, objective, minimizer, x, repair_iterations, max_local);
+    const RepairOutcome outcome = repairFolds(maps, objective, minimizer, x, repair_iterations, max_local, options.relax_stop);
     if (outcome.freed > 0) log(first ? "repaired" : "rebuilt-repaired", x);
     objective.setFree(all);
     objective.setPenalty(Penalty::kBarrier);
     objective.energy(x);
     if (objective.minQ() > 0.0) {
-      minimizer.run(objective, x, iterations, [] { return false; });
+      minimizer.run(objective, x, iterations, options.relax_stop, [] { return false; });
       log(first ? "relaxed" : "rebuilt-relaxed", x);
     }
     return x;
@@ -1655,7 +1670,7 @@ Result<SpherePoints> foldFreeMap(const SurfelSet& surfels, const SurfelGraph& gr
     const auto [positive, negative] = orientationCounts(maps, sphere);
     const bool flipped = negative > positive;
     if (flipped) mirror(sphere);
-    const RepairOutcome outcome = repairFolds(maps, objective, minimizer, sphere, repair_iterations, max_local);
+    const RepairOutcome outcome = repairFolds(maps, objective, minimizer, sphere, repair_iterations, max_local, options.relax_stop);
     if (outcome.freed > 0) log("repaired", sphere);
     if (!outcome.clean) {
       Result<SpherePoints> built = build(false);

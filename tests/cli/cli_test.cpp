@@ -161,7 +161,7 @@ TEST(Cli, MapWritesUnitVectorsAndErrorsAndRefusesTwoPieces) {
   ASSERT_EQ(run("generate ellipsoid " + in.string() + " --count 2500 --seed 5").exit_code, 0);
   CliRun r = run("map " + in.string() + " --refs 20 --out " + out.string() + " --json");
   ASSERT_EQ(r.exit_code, 0) << r.err;
-  for (const char* key : {"\"refs\": 20", "\"mapping_error_rms\"", "\"folded_fraction\": 0,", "\"stress\"",
+  for (const char* key : {"\"refs\": 20", "\"mapping_error_rms\"", "\"folded_fraction\": 0,", "\"stress\"", "\"fold_free_steps\"", "\"newton_steps\"",
                           "\"scale\"", "\"ms\""})
     EXPECT_NE(r.out.find(key), std::string::npos) << key << " in " << r.out;
   // Each step is timed in the JSON and announced on stderr, in order.

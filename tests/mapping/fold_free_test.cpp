@@ -105,6 +105,35 @@ TEST(FoldFree, BlobFromScratchHasNoFoldsAndLowError) {
   EXPECT_LT(mappingError(p.graph, *map, p.scale).rms, 0.1);
 }
 
+TEST(FoldFree, TheStepLogCountsTimeAndNewtonStepsAndALooserStopTakesFewerSteps) {
+  Problem p = generated("ellipsoid", 3000, 30);
+  auto run = [&](double relax_stop, FoldFreeReport& report) {
+    FoldFreeOptions options;
+    options.relax_stop = relax_stop;
+    Result<SpherePoints> map = foldFreeMap(p.surfels, p.graph, p.refs, p.scale, {}, options, &report);
+    EXPECT_TRUE(map.ok()) << map.status().toString();
+    EXPECT_EQ(report.folded_after, 0.0);
+    return map.ok() ? *map : SpherePoints{};
+  };
+  FoldFreeReport strict, loose;
+  const SpherePoints strict_map = run(1e-6, strict), loose_map = run(1e-2, loose);
+  for (const FoldFreeReport* report : {&strict, &loose}) {
+    ASSERT_TRUE(hasStep(*report, "relaxed"));
+    // Times and step counts are cumulative from the map's start, and within its time.
+    for (std::size_t k = 1; k < report->stress.size(); ++k) {
+      EXPECT_GE(report->stress[k].ms, report->stress[k - 1].ms);
+      EXPECT_GE(report->stress[k].newton_steps, report->stress[k - 1].newton_steps);
+    }
+    EXPECT_EQ(report->stress.front().newton_steps, 0);  // the harmonic start takes no Newton step
+    EXPECT_LE(report->stress.back().ms, report->ms);
+  }
+  // Ten steps at least (the stopping test looks back ten), and fewer when the stop is looser.
+  EXPECT_GE(loose.stress.back().newton_steps, 10);
+  EXPECT_LT(loose.stress.back().newton_steps, strict.stress.back().newton_steps);
+  EXPECT_LE(stressOf(strict, "relaxed"), stressOf(loose, "relaxed") * (1.0 + 1e-9));
+  EXPECT_LT(mappingError(p.graph, loose_map, p.scale).rms, 0.2);
+}
+
 TEST(FoldFree, MirroredCapIsRepairedLocally) {
   Problem p = generated("blob", 3000, 30);
   Result<SpherePoints> clean = foldFreeMap(p.surfels, p.graph, p.refs, p.scale, {});

@@ -83,6 +83,8 @@ def test_a_map_to_the_sphere_is_the_one_compress_makes(sphere_ply, sphere, tmp_p
     cli_report = cli("map", sphere_ply, "--out", tmp_path / "m.ply", "--json", json_output=True)
     assert set(report) - {"mapping_error"} == set(cli_report)
     assert list(report["stress"]) == list(cli_report["stress"])
+    assert [s["step"] for s in report["fold_free_steps"]] == [s["step"] for s in cli_report["fold_free_steps"]]
+    assert [s["newton_steps"] for s in report["fold_free_steps"]] == [s["newton_steps"] for s in cli_report["fold_free_steps"]]
     assert list(report["steps"]) == list(cli_report["steps"]) == ["graph", "references", "spherical MDS", "fold-free map", "measures"]
     for key in ("refs", "mapping_error_rms", "folded_fraction", "scale", "coverage"):
         assert report[key] == pytest.approx(cli_report[key], rel=1e-9, abs=1e-12), key
