@@ -1032,7 +1032,7 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
   if (options.sphere.empty()) {
     MappingOptions mapping = options.mapping;
     if (options.progress)
-      mapping.progress = [&](const std::string& step, double done) { options.progress("map: " + step, 0.05 + 0.15 * done); };
+      mapping.progress = [&](const std::string& step, double done) { options.progress("map: " + step, 0.05 + 0.55 * done); };
     map = mapToSphere(work, mapping, &r.mapping);
     if (!map.ok()) return map.status();
   } else {
@@ -1047,7 +1047,7 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
   }
   std::vector<Eigen::Vector3d> unwarped;
   if (options.area_warp > 0.0) {
-    clock.begin("area warp", 0.2);
+    clock.begin("area warp", 0.6);
     std::vector<double> area(n);
     for (std::size_t i = 0; i < n; ++i) area[i] = work.radius[i] * work.radius[i];
     AreaWarpOptions warp;
@@ -1068,7 +1068,7 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
   const bool level_search = !options.level_offset && limit > 0 && !(options.max_error > 0.0) && n <= kMaxSearchSurfels &&
                             Icosphere::vertexCount(level) <= kMaxTrialVertices;
   if (level_search) {
-    clock.begin("level search", 0.2);
+    clock.begin("level search", 0.62);
     Result<LevelChoice> choice = chooseLevel(prepared, options, limit, r);
     if (!choice.ok()) return choice.status();
     level = choice->level;

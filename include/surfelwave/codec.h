@@ -96,6 +96,9 @@ struct CompressOptions {
   // searched (level_offset unset), the J grid is coded with and without the warp and the better
   // kept (one trial more); elsewhere the warped map is used.
   double area_warp = 0.2;
+  // At the start of each stage and of the map's steps ("map: fold-free map: …"), with the fraction
+  // of the work done before it (typical shares: the map about 55 %, the level search 40 %), and
+  // "done" at 1. From the calling thread.
   ProgressCallback progress;
 };
 

@@ -100,6 +100,9 @@ Result<SpherePoints> baselineSphericalMds(const ReferenceSet& refs, const Spheri
 
 // ---- Fold-free mapping (beyond the paper; src/mapping/fold_free.cpp) ----
 
+// Called with a stage name and the fraction of the whole job done, from the calling thread.
+using ProgressCallback = std::function<void(const std::string& stage, double fraction)>;
+
 struct FoldFreeOptions {
   int max_iterations = 500;
   double barrier_weight = 0.01;  // μ of the conformality barrier μ log² q against the stress (larger: less anisotropic)
@@ -107,6 +110,9 @@ struct FoldFreeOptions {
   // steps (the multilevel subset's, which every finer step starts from, at most 1e-5).
   double relax_stop = 1e-4;
   uint64_t seed = 1;
+  // At the start of each long step ("relaxing a subset of K surfels", "untangling K surfels",
+  // "relaxing K surfels"), with the fraction of the map's work done before it (typical shares).
+  ProgressCallback progress;
 };
 struct FoldFreeReport {
   double folded_before = 0.0;
@@ -122,8 +128,6 @@ Result<SpherePoints> foldFreeMap(const SurfelSet& surfels, const SurfelGraph& gr
 
 // ---- The whole stage (src/mapping/map_to_sphere.cpp) ----
 
-// Called with a stage name and the fraction of the whole job done, from the calling thread.
-using ProgressCallback = std::function<void(const std::string& stage, double fraction)>;
 
 struct StageTime {
   std::string stage;

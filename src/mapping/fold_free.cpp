@@ -1516,6 +1516,9 @@ Result<SpherePoints> foldFreeMap(const SurfelSet& surfels, const SurfelGraph& gr
     rep.stress.push_back({step, referenceStress(refs, x, scale), ms, minimizer.total_steps});
   };
   minimizer.graph = &graph;
+  auto announce = [&](const std::string& step, std::size_t count, double fraction) {
+    if (options.progress) options.progress(step + " " + std::to_string(count) + " surfels", fraction);
+  };
   const int iterations = std::max(options.max_iterations, 1);
   const int repair_iterations = std::min(iterations, 200);
   const std::size_t max_local = n / 3;  // larger folded regions are global: rebuilt, not repaired
@@ -1545,6 +1548,8 @@ Result<SpherePoints> foldFreeMap(const SurfelSet& surfels, const SurfelGraph& gr
     FoldFreeReport coarse_report;
     FoldFreeOptions coarse_options = options;
     coarse_options.relax_stop = std::min(options.relax_stop, kStrictStop);
+    coarse_options.progress = nullptr;
+    announce("relaxing a subset of", chosen.size(), 0.0);
     Result<SpherePoints> coarse_map =
         foldFreeMap(coarse, coarse_graph, coarse_refs, scale, {}, coarse_options, &coarse_report);
     if (!coarse_map.ok()) return coarse_map.status();
@@ -1599,6 +1604,7 @@ Result<SpherePoints> foldFreeMap(const SurfelSet& surfels, const SurfelGraph& gr
     {
       const std::vector<uint32_t> near_folds = dilate(graph, badMask(maps, x, 0.0), 3);
       if (!near_folds.empty()) {
+        announce("untangling", near_folds.size(), 0.65);
         objective.setFree(near_folds);
         objective.setPenalty(Penalty::kUntangle);
         objective.setStress(false);
@@ -1614,6 +1620,7 @@ Result<SpherePoints> foldFreeMap(const SurfelSet& surfels, const SurfelGraph& gr
     objective.setFree(all);
     objective.setPenalty(Penalty::kBarrier);
     if (objective.energy(x) < kInf) {
+      announce("relaxing", n, 0.85);
       minimizer.cg_iterations = 10;
       minimizer.run(objective, x, std::min(iterations, kFineIterations), options.relax_stop, [] { return false; });
       minimizer.cg_iterations = 50;
@@ -1651,6 +1658,7 @@ Result<SpherePoints> foldFreeMap(const SurfelSet& surfels, const SurfelGraph& gr
     objective.setPenalty(Penalty::kBarrier);
     objective.energy(x);
     if (objective.minQ() > 0.0) {
+      announce("relaxing", n, 0.1);
       minimizer.run(objective, x, iterations, options.relax_stop, [] { return false; });
       log(first ? "relaxed" : "rebuilt-relaxed", x);
     }
@@ -1670,6 +1678,8 @@ Result<SpherePoints> foldFreeMap(const SurfelSet& surfels, const SurfelGraph& gr
     const auto [positive, negative] = orientationCounts(maps, sphere);
     const bool flipped = negative > positive;
     if (flipped) mirror(sphere);
+    if (rep.folded_before > 0.0)
+      announce("repairing the folds of", static_cast<std::size_t>(std::llround(rep.folded_before * double(n))), 0.0);
     const RepairOutcome outcome = repairFolds(maps, objective, minimizer, sphere, repair_iterations, max_local, options.relax_stop);
     if (outcome.freed > 0) log("repaired", sphere);
     if (!outcome.clean) {

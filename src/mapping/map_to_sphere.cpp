@@ -52,8 +52,11 @@ Result<SphereMap> mapToSphere(const SurfelSet& surfels, const MappingOptions& op
     // Folds over a larger part are global (a mirrored side): no local repair undoes them, and
     // foldFreeMap builds the map from scratch.
     if (foldedFraction(surfels, *graph, map.sphere) > options.rebuild_folded) map.sphere.clear();
+    FoldFreeOptions fold_free = options.fold_free;
+    if (options.progress && !fold_free.progress)
+      fold_free.progress = [&](const std::string& step, double done) { options.progress("fold-free map: " + step, 0.2 + 0.75 * done); };
     Result<SpherePoints> repaired =
-        foldFreeMap(surfels, *graph, *refs, map.scale, std::move(map.sphere), options.fold_free, &r.fold_free);
+        foldFreeMap(surfels, *graph, *refs, map.scale, std::move(map.sphere), fold_free, &r.fold_free);
     if (!repaired.ok()) return repaired.status();
     map.sphere = std::move(*repaired);
   }

@@ -3,9 +3,13 @@
 #include <gtest/gtest.h>
 #include <omp.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <string>
+#include <utility>
+#include <vector>
 
 #include "blob_fixture.h"
 #include "surfelwave/generate.h"
@@ -114,6 +118,25 @@ TEST(Codec, APrefixDecodesToTheSameSurfaceAsThatBudget) {
         }
       }
     }
+}
+
+TEST(Codec, ProgressIsAnnouncedInOrderFromTheFirstStageToDone) {
+  std::vector<std::pair<std::string, double>> announced;
+  CompressOptions options;
+  options.bytes = 600;
+  options.progress = [&](const std::string& stage, double fraction) { announced.emplace_back(stage, fraction); };
+  ASSERT_TRUE(compress(blob(), options).ok());
+  ASSERT_GE(announced.size(), 8u);
+  EXPECT_EQ(announced.front(), (std::pair<std::string, double>{"attributes", 0.0}));
+  EXPECT_EQ(announced.back(), (std::pair<std::string, double>{"done", 1.0}));
+  std::vector<std::string> stages;
+  for (std::size_t k = 0; k < announced.size(); ++k) {
+    stages.push_back(announced[k].first);
+    if (k > 0) EXPECT_GE(announced[k].second, announced[k - 1].second) << announced[k].first;
+  }
+  for (const char* stage : {"map", "map: graph", "map: references", "map: spherical MDS", "map: fold-free map",
+                            "map: measures", "area warp", "level search"})
+    EXPECT_NE(std::find(stages.begin(), stages.end(), stage), stages.end()) << stage;
 }
 
 TEST(Codec, EveryPrefixDecodesOrFailsCleanly) {

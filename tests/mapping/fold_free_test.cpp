@@ -5,6 +5,9 @@
 #include <cmath>
 #include <filesystem>
 #include <numbers>
+#include <string>
+#include <utility>
+#include <vector>
 
 #include "prep/analytic_samples.h"
 #include "surfelwave/generate.h"
@@ -107,9 +110,11 @@ TEST(FoldFree, BlobFromScratchHasNoFoldsAndLowError) {
 
 TEST(FoldFree, TheStepLogCountsTimeAndNewtonStepsAndALooserStopTakesFewerSteps) {
   Problem p = generated("ellipsoid", 3000, 30);
+  std::vector<std::pair<std::string, double>> announced;
   auto run = [&](double relax_stop, FoldFreeReport& report) {
     FoldFreeOptions options;
     options.relax_stop = relax_stop;
+    options.progress = [&](const std::string& step, double fraction) { announced.emplace_back(step, fraction); };
     Result<SpherePoints> map = foldFreeMap(p.surfels, p.graph, p.refs, p.scale, {}, options, &report);
     EXPECT_TRUE(map.ok()) << map.status().toString();
     EXPECT_EQ(report.folded_after, 0.0);
@@ -132,6 +137,9 @@ TEST(FoldFree, TheStepLogCountsTimeAndNewtonStepsAndALooserStopTakesFewerSteps) 
   EXPECT_LT(loose.stress.back().newton_steps, strict.stress.back().newton_steps);
   EXPECT_LE(stressOf(strict, "relaxed"), stressOf(loose, "relaxed") * (1.0 + 1e-9));
   EXPECT_LT(mappingError(p.graph, loose_map, p.scale).rms, 0.2);
+  // Built from scratch, each map announces its one long step: the relaxation of every surfel.
+  const std::pair<std::string, double> relaxing{"relaxing 3000 surfels", 0.1};
+  EXPECT_EQ(announced, (std::vector<std::pair<std::string, double>>{relaxing, relaxing}));
 }
 
 TEST(FoldFree, MirroredCapIsRepairedLocally) {
