@@ -612,6 +612,8 @@ class Objective {
 
   // The smallest q over the touched surfels at the last evaluation.
   double minQ() const { return min_q_; }
+  // q of every touched surfel at the last evaluation (size N; other entries stale).
+  const std::vector<double>& lastConformalities() const { return q_; }
   const std::vector<uint32_t>& touched() const { return touched_; }
   // q of every touched surfel at x, into q (size N; other entries untouched).
   void conformalities(const SpherePoints& x, std::vector<double>& q) const {
@@ -945,7 +947,6 @@ struct Minimizer {
     damped.resize(m);
     step.assign(m, 1.0);
     halve.assign(m, 0);
-    q_old.assign(x.size(), 1.0);
     q_new.assign(x.size(), 1.0);
     slot_of.assign(x.size(), -1);
     for (std::size_t k = 0; k < m; ++k) slot_of[free[k]] = static_cast<int32_t>(k);
@@ -959,7 +960,8 @@ struct Minimizer {
       // Per-point step factors: a point's move is halved while a surfel whose map it enters
       // would fold or lose more than 3/4 of its conformality q (fraction to the boundary).
       for (std::size_t k = 0; k < m; ++k) step[k] = std::min(1.0, kMaxStepRad / std::max(dir[k].norm(), 1e-300));
-      objective.conformalities(x, q_old);
+      // q at x is that of the last evaluation (at x, or at the trial that became x).
+      const std::vector<double>& q_old = objective.lastConformalities();
       for (int round = 0; round < 30 && objective.barrier(); ++round) {
         for (std::size_t k = 0; k < m; ++k) trial[free[k]] = (x[free[k]] + step[k] * dir[k]).normalized();
         objective.conformalities(trial, q_new);
@@ -1052,7 +1054,7 @@ struct Minimizer {
 
   std::vector<Vec3> grad, grad_new, dir, damped, cg_r, cg_z, cg_p, cg_hp;
   std::vector<Eigen::Matrix3d> precond, precond_new;
-  std::vector<double> step, q_old, q_new, history;
+  std::vector<double> step, q_new, history;
   std::vector<uint8_t> halve;
   std::vector<int32_t> slot_of;
   SpherePoints trial;
