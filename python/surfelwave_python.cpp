@@ -701,6 +701,16 @@ py::tuple pyMapToSphere(py::object surfels, std::size_t refs, bool baseline, boo
   r["fold_free_steps"] = fold_free_steps;
   r["scale"] = number(map.scale);
   r["coverage"] = number(report.mds.coverage);
+  const sw::SurfelTopology& topology = report.topology;
+  py::dict t;
+  t["genus"] = topology.largest_piece.genus;
+  t["euler_characteristic"] = topology.largest_piece.euler;
+  t["boundary_loops"] = topology.largest_piece.boundary_loops;
+  t["pieces"] = topology.pieces;
+  t["triangles"] = topology.triangles;
+  t["split_surfels"] = topology.split_surfels;
+  t["coverage"] = number(topology.coverage);
+  r["topology"] = t;
   r["steps"] = stagesDict(report.steps);
   r["ms"] = millisecondsSince(start);
   r["mapping_error"] = py::array_t<double>(py::ssize_t(map.error.per_surfel.size()), map.error.per_surfel.data());
@@ -915,6 +925,7 @@ Maps a genus-0 surfel set onto the unit sphere (dense spherical MDS of `refs` fa
 then fold removal unless keep_folds): (N, 3) unit vectors, one per surfel, as `surfelwave map` writes in
 u_x u_y u_z, and a report with the keys of `map --json` (refs, mapping_error_rms, folded_fraction,
 folded_before_repair, stress, fold_free_steps [{step, stress, ms, newton_steps}], scale, coverage,
+topology {genus, euler_characteristic, boundary_loops, pieces, triangles, split_surfels, coverage},
 steps {step: ms}, ms) plus "mapping_error" (N,), eq. 3 per surfel.
 scale: "fitted", "farthest-pair" or "median". baseline: the paper's Table 4 baseline. Missing normals
 and radii are estimated. Cost: refs Dijkstra runs and O(refs * N) per MDS sweep.)");

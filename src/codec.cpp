@@ -426,11 +426,18 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
     char evidence[160];
     std::snprintf(evidence, sizeof evidence, "%.1f %% of the surfels and %.1f %% of the grid triangles",
                   100.0 * r.mapping.folded_fraction, 100.0 * r.flipped_grid_fraction);
+    const SurfelTopology& topology = r.mapping.topology;
+    const std::string cause =
+        topology.largest_piece.genus > 0
+            ? "; a handle or a tunnel has no fold-free map onto the sphere"
+        : topology.largest_piece.genus == 0
+            ? "; the surface is genus 0, so it is probably sampled too sparsely for the surfel graph to follow it, "
+              "or its normals are wrong"
+            : "";
     return Status(ErrorCode::kNotGenusZero,
                   std::string("compress: the spherical map stays folded on ") + evidence +
-                      " (pulled back onto the surface). A genus-0 surface maps onto the sphere without folds, so "
-                      "this one probably has a handle or a tunnel (genus > 0), or is sampled too sparsely for the "
-                      "surfel graph to follow it; allow_folds (--allow-folds) codes it anyway, badly");
+                      " (pulled back onto the surface), where a genus-0 surface maps without folds. The surfels have " +
+                      describeSurfelTopology(topology) + cause + ". allow_folds (--allow-folds) codes it anyway, badly");
   }
   r.header_bytes = containerHeaderSize(r.channels, split);
   const std::size_t coded_header_bytes = containerHeaderSize(channels);  // of a file of the coded channels alone

@@ -385,6 +385,17 @@ sw::Status checkGenusZero(const std::string& path, const sw::MeshTopology& topol
                         "tunnel has no fold-free map onto the sphere");
 }
 
+JsonObject topologyJson(const sw::SurfelTopology& t) {
+  return JsonObject()
+      .add("genus", t.largest_piece.genus)
+      .add("euler_characteristic", static_cast<int>(t.largest_piece.euler))
+      .add("boundary_loops", t.largest_piece.boundary_loops)
+      .add("pieces", t.pieces)
+      .add("triangles", t.triangles)
+      .add("split_surfels", t.split_surfels)
+      .add("coverage", t.coverage);
+}
+
 JsonObject stagesJson(const std::vector<sw::StageTime>& stages) {
   JsonObject j;
   for (const sw::StageTime& t : stages) j.add(t.stage, t.ms);
@@ -444,6 +455,7 @@ int runMap(const MapArgs& a, const OutputOptions& output) {
       .add("fold_free_steps", fold_free_steps)
       .add("scale", map->scale)
       .add("coverage", report.mds.coverage)
+      .add("topology", topologyJson(report.topology))
       .add("steps", stagesJson(report.steps))
       .add("ms", millisecondsSince(start));
   if (output.json) {
@@ -452,11 +464,11 @@ int runMap(const MapArgs& a, const OutputOptions& output) {
     std::fprintf(stderr, "surfelwave: mapping error (eq. 3, RMS) %.4f, folded %.4f%%, scale %.6g, %.0f ms\n",
                  report.mapping_error_rms, 100.0 * report.folded_fraction, map->scale, millisecondsSince(start));
   }
-  if (report.folded_fraction > 0.01)
+  if (report.folded_fraction > 0.01 || report.topology.largest_piece.genus > 0)
     std::fprintf(stderr,
-                 "surfelwave: warning: the map stays folded on %.1f %% of the surfels; a genus-0 surface maps without "
-                 "folds, so this one probably has a handle or a tunnel, or is sampled too sparsely\n",
-                 100.0 * report.folded_fraction);
+                 "surfelwave: warning: the map is folded on %.1f %% of the surfels, and the surfels have %s; a genus-0 "
+                 "surface maps without folds, and one with a handle or a tunnel cannot\n",
+                 100.0 * report.folded_fraction, sw::describeSurfelTopology(report.topology).c_str());
   return 0;
 }
 

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "surfelwave/geodesic.h"
+#include "surfelwave/prep.h"
 #include "surfelwave/status.h"
 #include "surfelwave/surfel_set.h"
 
@@ -148,8 +149,23 @@ struct MappingOptions {
   ProgressCallback progress;
 };
 
+// The topology of surfels without faces, from a local Delaunay triangulation over the graph's
+// edges: each surfel's Delaunay star on its tangent plane, the triangles all three corners agree
+// on, one vertex per fan. Holes where stars disagree do not change the genus of largest_piece.
+struct SurfelTopology {
+  MeshTopology largest_piece;     // genus, χ, boundary loops of the triangulation's largest piece
+  std::size_t pieces = 0;         // of the triangulation (triangles joined by corners)
+  std::size_t triangles = 0;      // kept
+  std::size_t split_surfels = 0;  // surfels whose kept triangles form more than one fan
+  double coverage = 0.0;          // fraction of the surfels that are corners of the largest piece
+};
+SurfelTopology surfelTopology(const SurfelSet& surfels, const SurfelGraph& graph);
+// "genus 1 (Euler characteristic 0, 0 boundary loops) on a local triangulation of 99.8 % of the surfels".
+std::string describeSurfelTopology(const SurfelTopology& topology);
+
 struct MappingReport {
   SurfelGraphReport graph;
+  SurfelTopology topology;  // of the graph, computed before the map
   SphericalMdsReport mds;
   FoldFreeReport fold_free;
   std::size_t references = 0;

@@ -35,6 +35,8 @@ Result<SphereMap> mapToSphere(const SurfelSet& surfels, const MappingOptions& op
                       sizes + (r.graph.components > 5 ? ", ..." : "") +
                       "); a spherical map needs one connected genus-0 surface");
   }
+  clock.begin("topology", 0.01);
+  r.topology = surfelTopology(surfels, *graph);
   clock.begin("references", 0.02);
   Result<ReferenceSet> refs = selectReferences(*graph, std::min(options.references, surfels.size()));
   if (!refs.ok()) return refs.status();

@@ -161,13 +161,13 @@ TEST(Cli, MapWritesUnitVectorsAndErrorsAndRefusesTwoPieces) {
   ASSERT_EQ(run("generate ellipsoid " + in.string() + " --count 2500 --seed 5").exit_code, 0);
   CliRun r = run("map " + in.string() + " --refs 20 --out " + out.string() + " --json");
   ASSERT_EQ(r.exit_code, 0) << r.err;
-  for (const char* key : {"\"refs\": 20", "\"mapping_error_rms\"", "\"folded_fraction\": 0,", "\"stress\"", "\"fold_free_steps\"", "\"newton_steps\"",
-                          "\"scale\"", "\"ms\""})
+  for (const char* key : {"\"refs\": 20", "\"mapping_error_rms\"", "\"folded_fraction\": 0,", "\"stress\"",
+                          "\"fold_free_steps\"", "\"newton_steps\"", "\"topology\": {\"genus\": 0,", "\"scale\"", "\"ms\""})
     EXPECT_NE(r.out.find(key), std::string::npos) << key << " in " << r.out;
   // Each step is timed in the JSON and announced on stderr, in order.
   std::size_t json_at = r.out.find("\"steps\": {"), err_at = 0;
   ASSERT_NE(json_at, std::string::npos) << r.out;
-  for (const char* step : {"graph", "references", "spherical MDS", "fold-free map", "measures"}) {
+  for (const char* step : {"graph", "topology", "references", "spherical MDS", "fold-free map", "measures"}) {
     json_at = r.out.find("\"" + std::string(step) + "\": ", json_at);
     EXPECT_NE(json_at, std::string::npos) << step << " in " << r.out;
     err_at = r.err.find("] map: " + std::string(step) + "\n", err_at);
@@ -222,12 +222,15 @@ TEST(Cli, CompressExplainsASurfaceThatIsNotGenusZero) {
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.err.find("error 401 (not_genus_0)"), std::string::npos) << r.err;
   EXPECT_NE(r.err.find("genus 1, Euler characteristic 0, 0 boundary loops, 1 component"), std::string::npos) << r.err;
-  // The same torus as a point set: the map that stays folded is the evidence.
+  // The same torus as a point set: the map that stays folded, and the genus of a local
+  // triangulation of the surfels.
   ASSERT_EQ(run("generate torus " + points.string() + " --count 3000").exit_code, 0);
   r = run("compress " + points.string() + " " + (scratch() / "never-torus.sfw").string() + " --bpp 1");
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.err.find("error 401 (not_genus_0)"), std::string::npos) << r.err;
   EXPECT_NE(r.err.find("stays folded on"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("The surfels have genus 1 (Euler characteristic "), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("a handle or a tunnel has no fold-free map"), std::string::npos) << r.err;
   EXPECT_FALSE(fs::exists(scratch() / "never-torus.sfw"));
   // --allow-folds codes it anyway.
   EXPECT_EQ(run("compress " + points.string() + " " + (scratch() / "torus.sfw").string() + " --bpp 1 --allow-folds")

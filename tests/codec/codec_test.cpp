@@ -132,7 +132,9 @@ TEST(Codec, ProgressIsAnnouncedInOrderFromTheFirstStageToDone) {
   std::vector<std::string> stages;
   for (std::size_t k = 0; k < announced.size(); ++k) {
     stages.push_back(announced[k].first);
-    if (k > 0) EXPECT_GE(announced[k].second, announced[k - 1].second) << announced[k].first;
+    if (k > 0) {
+      EXPECT_GE(announced[k].second, announced[k - 1].second) << announced[k].first;
+    }
   }
   for (const char* stage : {"map", "map: graph", "map: references", "map: spherical MDS", "map: fold-free map",
                             "map: measures", "area warp", "level search"})
