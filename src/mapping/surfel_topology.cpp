@@ -87,11 +87,17 @@ void delaunayStar(const SurfelSet& surfels, const SurfelGraph& graph, uint32_t i
   std::sort(order.begin(), order.end());  // near neighbours first: they cut the cell down soonest
   const double half = 2.0 * std::sqrt(order.back().first);
   cell = {{{-half, -half}, -1}, {{half, -half}, -1}, {{half, half}, -1}, {{-half, half}, -1}};
+  double cell_radius = std::sqrt(2.0) * half;  // of the cell's farthest corner
   for (const auto& [r2, j] : order) {
+    // Farther neighbours' bisectors pass outside the cell, with the slack to spare: the cell is final.
+    if (0.5 * std::sqrt(r2) >= cell_radius + kTouch * half) break;
     const Eigen::Vector3d d = surfels.position[j] - surfels.position[i];
     const Eigen::Vector2d q(d.dot(t1), d.dot(t2));
     clipCell(cell, q, 0.5 * r2, kTouch * std::sqrt(r2) * half, j, scratch);
     std::swap(cell, scratch);
+    double farthest2 = 0.0;
+    for (const CellEdge& e : cell) farthest2 = std::max(farthest2, e.start.squaredNorm());
+    cell_radius = std::sqrt(farthest2);
   }
   const std::size_t m = cell.size();
   if (m < 3) return;
