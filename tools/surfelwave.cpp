@@ -192,6 +192,23 @@ int runInfo(const std::string& path, const std::string& texture_path, bool json)
   const sw::BoundingBox box = sw::boundingBox(surfels->position);
   const double spacing = sw::medianSpacing(*surfels);
   printWarnings(report);
+  // The topology: a mesh's from its faces, a point set's from a local triangulation over its
+  // surfel graph (whose pieces are counted before any bridging).
+  const bool from_faces = mesh->hasFaces();
+  sw::MeshTopology faces;
+  sw::SurfelTopology points;
+  sw::SurfelGraphReport graph_report;
+  if (from_faces) {
+    faces = sw::meshTopology(*mesh);
+  } else if (surfels->size() >= 4) {
+    sw::SurfelGraphOptions graph_options;
+    graph_options.components = sw::ComponentPolicy::kBridge;
+    sw::Result<sw::SurfelGraph> graph = sw::buildSurfelGraph(*surfels, graph_options, &graph_report);
+    if (!graph.ok()) return fail(graph.status());
+    points = sw::surfelTopology(*surfels, *graph);
+  }
+  const sw::MeshTopology& topology = from_faces ? faces : points.largest_piece;
+  const std::size_t pieces = from_faces ? faces.components : graph_report.components;
   if (json) {
     JsonObject j;
     j.add("file", path)
@@ -202,6 +219,13 @@ int runInfo(const std::string& path, const std::string& texture_path, bool json)
         .add("bbox_max", std::vector<double>{box.max.x(), box.max.y(), box.max.z()})
         .add("d_bb", box.diagonal())
         .add("spacing_median", spacing)
+        .add("topology", JsonObject()
+                             .add("source", from_faces ? "faces" : "local triangulation")
+                             .add("genus", topology.genus)
+                             .add("euler_characteristic", static_cast<int>(topology.euler))
+                             .add("boundary_loops", topology.boundary_loops)
+                             .add("pieces", pieces)
+                             .add("coverage", from_faces ? 1.0 : points.coverage))
         .add("read", reportJson(report))
         .add("ms", millisecondsSince(start));
     std::printf("%s\n", j.str().c_str());
@@ -219,6 +243,11 @@ int runInfo(const std::string& path, const std::string& texture_path, bool json)
   std::printf("bbox max        %.9g %.9g %.9g\n", box.max.x(), box.max.y(), box.max.z());
   std::printf("d_bb            %.9g\n", box.diagonal());
   std::printf("spacing median  %.9g  (%.4g d_bb)\n", spacing, box.diagonal() > 0 ? spacing / box.diagonal() : 0.0);
+  if (from_faces)
+    std::printf("topology        %s (from the faces)\n", sw::describeTopology(faces).c_str());
+  else if (surfels->size() >= 4)
+    std::printf("topology        %s; the surfel graph has %zu piece%s\n", sw::describeSurfelTopology(points).c_str(),
+                pieces, pieces == 1 ? "" : "s");
   return 0;
 }
 
@@ -1189,7 +1218,7 @@ int main(int argc, char** argv) {
   bool json = false;
   OutputOptions output;
 
-  CLI::App* info = app.add_subcommand("info", "Describe a surfel set or mesh (PLY, OBJ, OFF, PTS) or a .sfw stream");
+  CLI::App* info = app.add_subcommand("info", "Describe a surfel set or mesh (PLY, OBJ, OFF, PTS), with its genus, or a .sfw stream");
   info->add_option("file", in, "Input file")->required();
   info->add_option("--texture", texture, "PNG texture for a mesh with texture coordinates");
   info->add_flag("--json", json, "Print JSON on stdout");

@@ -49,8 +49,32 @@ TEST(Cli, InfoJsonHasTheDocumentedKeys) {
   CliRun r = run("info " + path.string() + " --json");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   for (const char* key : {"\"surfels\": 400", "\"attributes\"", "\"estimated\": []", "\"bbox_min\"", "\"bbox_max\"",
-                          "\"d_bb\"", "\"spacing_median\""})
+                          "\"d_bb\"", "\"spacing_median\"", "\"topology\": {\"source\": \"local triangulation\", \"genus\": 0,"})
     EXPECT_NE(r.out.find(key), std::string::npos) << key << " in " << r.out;
+}
+
+TEST(Cli, InfoGivesTheGenusOfAMeshFromItsFacesAndOfAPointSetFromATriangulation) {
+  Result<Mesh> torus = generateMesh("torus", 24);
+  ASSERT_TRUE(torus.ok());
+  const fs::path mesh = scratch() / "info-torus-mesh.ply", points = scratch() / "info-torus-points.ply";
+  ASSERT_TRUE(writePlyMesh(mesh.string(), torus->vertices, torus->triangles).ok());
+  CliRun r = run("info " + mesh.string());
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("topology        genus 1, Euler characteristic 0, 0 boundary loops, 1 component (from the faces)"),
+            std::string::npos)
+      << r.out;
+  ASSERT_EQ(run("generate torus " + points.string() + " --count 3000").exit_code, 0);
+  r = run("info " + points.string());
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("topology        genus 1 (Euler characteristic "), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("; the surfel graph has 1 piece\n"), std::string::npos) << r.out;
+  r = run("info " + points.string() + " --json");
+  EXPECT_NE(r.out.find("\"topology\": {\"source\": \"local triangulation\", \"genus\": 1,"), std::string::npos) << r.out;
+  // Two spheres: two pieces of the graph.
+  const fs::path two = scratch() / "info-two-spheres.ply";
+  ASSERT_EQ(run("generate two-spheres " + two.string() + " --count 3000").exit_code, 0);
+  r = run("info " + two.string() + " --json");
+  EXPECT_NE(r.out.find("\"pieces\": 2,"), std::string::npos) << r.out;
 }
 
 TEST(Cli, InfoReportsEstimatedAttributesOfABareMesh) {
