@@ -428,8 +428,8 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
                   100.0 * r.mapping.folded_fraction, 100.0 * r.flipped_grid_fraction);
     const SurfelTopology& topology = r.mapping.topology;
     const std::string cause =
-        topology.largest_piece.genus > 0
-            ? "; a handle or a tunnel has no fold-free map onto the sphere"
+        !topology.trusted()                  ? ""
+        : topology.largest_piece.genus > 0 ? "; a handle or a tunnel has no fold-free map onto the sphere"
         : topology.largest_piece.genus == 0
             ? "; the surface is genus 0, so it is probably sampled too sparsely for the surfel graph to follow it, "
               "or its normals are wrong"

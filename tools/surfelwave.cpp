@@ -493,7 +493,7 @@ int runMap(const MapArgs& a, const OutputOptions& output) {
     std::fprintf(stderr, "surfelwave: mapping error (eq. 3, RMS) %.4f, folded %.4f%%, scale %.6g, %.0f ms\n",
                  report.mapping_error_rms, 100.0 * report.folded_fraction, map->scale, millisecondsSince(start));
   }
-  if (report.folded_fraction > 0.01 || report.topology.largest_piece.genus > 0)
+  if (report.folded_fraction > 0.01 || (report.topology.trusted() && report.topology.largest_piece.genus > 0))
     std::fprintf(stderr,
                  "surfelwave: warning: the map is folded on %.1f %% of the surfels, and the surfels have %s; a genus-0 "
                  "surface maps without folds, and one with a handle or a tunnel cannot\n",

@@ -158,6 +158,8 @@ struct SurfelTopology {
   std::size_t triangles = 0;      // kept
   std::size_t split_surfels = 0;  // surfels whose kept triangles form more than one fan
   double coverage = 0.0;          // fraction of the surfels that are corners of the largest piece
+  // The genus speaks for the surfels: the largest piece holds at least half of them.
+  bool trusted() const { return largest_piece.genus >= 0 && coverage >= 0.5; }
 };
 SurfelTopology surfelTopology(const SurfelSet& surfels, const SurfelGraph& graph);
 // "genus 1 (Euler characteristic 0, 0 boundary loops) on a local triangulation of 99.8 % of the surfels".

@@ -83,6 +83,19 @@ TEST(SurfelTopology, NoiseOpensHolesButLeavesTheGenus) {
   }
 }
 
+TEST(SurfelTopology, ATriangulationOfFewOfTheSurfelsIsNotTrusted) {
+  // Surfels whose normals lie in their sheet's plane: no neighbour projects apart on the tangent
+  // planes consistently, and what is left is not evidence.
+  SurfelSet s = analyticSurfels(AnalyticShape::kPlane, Sampling::kRandom);
+  for (Eigen::Vector3d& n : s.normal) n = Eigen::Vector3d(1, 0, 0);
+  const SurfelTopology t = topologyOf(s);
+  EXPECT_FALSE(t.trusted());
+  EXPECT_NE(describeSurfelTopology(t).find("no genus that can be trusted"), std::string::npos) << describeSurfelTopology(t);
+  const SurfelTopology good = topologyOf(analyticSurfels(AnalyticShape::kPlane, Sampling::kRandom));
+  EXPECT_TRUE(good.trusted());
+  EXPECT_EQ(describeSurfelTopology(good).rfind("genus 0 (Euler characteristic ", 0), 0u) << describeSurfelTopology(good);
+}
+
 TEST(SurfelTopology, TheSameOnOneAndTwoThreads) {
   const SurfelSet s = surfelized("torus", 8000);
   const int threads = omp_get_max_threads();
