@@ -20,6 +20,7 @@
 #include <omp.h>
 
 #include "surfelwave/mapping.h"
+#include "util/disjoint_sets.h"
 
 namespace surfelwave {
 namespace {
@@ -51,16 +52,6 @@ void clipCell(const std::vector<CellEdge>& cell, const Eigen::Vector2d& a, doubl
     }
   }
 }
-
-struct DisjointSets {
-  explicit DisjointSets(std::size_t n) : parent(n) { std::iota(parent.begin(), parent.end(), uint32_t(0)); }
-  uint32_t find(uint32_t v) {
-    while (parent[v] != v) v = parent[v] = parent[parent[v]];
-    return v;
-  }
-  void join(uint32_t a, uint32_t b) { parent[find(a)] = find(b); }
-  std::vector<uint32_t> parent;
-};
 
 using Triangle = std::array<uint32_t, 3>;
 

@@ -1,25 +1,12 @@
 // Topology of a triangle mesh from its faces alone: the counts behind "is this one genus-0
 // surface?", which the codec needs (a sphere, possibly with holes).
 #include <algorithm>
-#include <numeric>
 #include <unordered_map>
 
 #include "surfelwave/prep.h"
+#include "util/disjoint_sets.h"
 
 namespace surfelwave {
-namespace {
-
-struct DisjointSets {
-  explicit DisjointSets(std::size_t n) : parent(n) { std::iota(parent.begin(), parent.end(), uint32_t(0)); }
-  uint32_t find(uint32_t v) {
-    while (parent[v] != v) v = parent[v] = parent[parent[v]];
-    return v;
-  }
-  void join(uint32_t a, uint32_t b) { parent[find(a)] = find(b); }
-  std::vector<uint32_t> parent;
-};
-
-}  // namespace
 
 MeshTopology meshTopology(const Mesh& mesh) {
   MeshTopology t;
