@@ -923,8 +923,10 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
 // the coarser grid wins halves the bunny's search). Each is coded as the file's geometry would be
 // (at the geometry's part of the budget, with the fixed colour share 0.25 when the share is
 // automatic), decoded and scored by E_RMS² · D2 MSE: the geometric mean of the paper's measure
-// and pc_error's, so that a dB of either counts the same. Returns the best level, with its trial
-// file and report when the trial was the whole file (no split colour).
+// and pc_error's, so that a dB of either counts the same. The area warp is judged on the J grid
+// (warped and unwarped map) and the levels are tried with the winner; when another level wins,
+// the other map is tried on it too. Returns the best level, with its trial file and report when
+// the trial was the whole file (no split colour).
 // E_RMS costs more with larger sets and far more where a crushed map piles decoded points up (20 s
 // for one trial on the armadillo surfelized at 134k), so compress searches only inputs of at most
 // kMaxSearchSurfels whose J grid has at most kMaxTrialVertices.
@@ -1000,6 +1002,18 @@ Result<LevelChoice> chooseLevel(Prepared& prepared, const CompressOptions& optio
       double(Icosphere::vertexCount(base + 1)) <= kMaxVerticesPerSurfel * double(n) &&
       Icosphere::vertexCount(base + 1) <= kMaxTrialVertices) {
     if (Status s = trial(base + 1); !s.ok()) return s;
+  }
+  if (!prepared.unwarped.empty() && best.level != base) {
+    // The warp was judged on the J grid: on the level that won, the other map may be the better.
+    const double kept_score = best_score;
+    const bool kept_warp = r.area_warp_used;
+    std::swap(prepared.map.sphere, prepared.unwarped);
+    r.area_warp_used = !kept_warp;
+    if (Status s = trial(best.level); !s.ok()) return s;
+    if (!(best_score < kept_score)) {
+      std::swap(prepared.map.sphere, prepared.unwarped);
+      r.area_warp_used = kept_warp;
+    }
   }
   return best;
 }

@@ -331,7 +331,9 @@ TEST(Codec, TheAutomaticLevelKeepsTheBestOfItsCandidates) {
 }
 
 // With the area warp on (the default), the search codes the J grid on the warped map and on the
-// map as it is, keeps the better and goes on with it: the file scores no worse than either J file.
+// map as it is, keeps the better and goes on with it; when another level wins, the other map is
+// tried on that level too. The file scores no worse than either J file, nor than its own level's
+// file on either map.
 TEST(Codec, AutomaticLevelWeighsTheAreaWarpOnTheBaseGrid) {
   for (std::size_t bytes : {400, 2400}) {
     CompressOptions options;
@@ -340,22 +342,32 @@ TEST(Codec, AutomaticLevelWeighsTheAreaWarpOnTheBaseGrid) {
     CompressReport report;
     Result<std::vector<uint8_t>> automatic = compress(blob(), options, &report);
     ASSERT_TRUE(automatic.ok()) << automatic.status().toString();
-    EXPECT_EQ(report.level_trials, 3) << bytes;
     EXPECT_GT(report.area_warp_steps, 0);
+    CompressOptions own = options;
     options.level_offset = 0;
     CompressReport warped_report, plain_report;
     Result<std::vector<uint8_t>> warped = compress(blob(), options, &warped_report);
     options.area_warp = 0.0;
     Result<std::vector<uint8_t>> plain = compress(blob(), options, &plain_report);
     ASSERT_TRUE(warped.ok() && plain.ok());
+    own.level_offset = report.level - warped_report.level;  // the level that won, on either map
+    Result<std::vector<uint8_t>> own_warped = compress(blob(), own);
+    own.area_warp = 0.0;
+    Result<std::vector<uint8_t>> own_plain = compress(blob(), own);
+    ASSERT_TRUE(own_warped.ok() && own_plain.ok());
+    EXPECT_EQ(*automatic, report.area_warp_used ? *own_warped : *own_plain) << bytes;
+    EXPECT_LE(levelScore(blob(), *automatic), std::min(levelScore(blob(), *own_warped), levelScore(blob(), *own_plain)))
+        << bytes;
     EXPECT_TRUE(warped_report.area_warp_used);
     EXPECT_FALSE(plain_report.area_warp_used);
     const double warped_score = levelScore(blob(), *warped), plain_score = levelScore(blob(), *plain);
     EXPECT_LE(levelScore(blob(), *automatic), std::min(warped_score, plain_score)) << bytes;
     if (report.level == warped_report.level) {
-      EXPECT_EQ(*automatic, report.area_warp_used ? *warped : *plain) << bytes;
+      EXPECT_EQ(report.level_trials, 3) << bytes;  // J twice, J − 1
+      EXPECT_EQ(report.area_warp_used, warped_score <= plain_score) << bytes;
+    } else {
+      EXPECT_EQ(report.level_trials, 4) << bytes;  // and the other map on the level that won
     }
-    EXPECT_EQ(report.area_warp_used, warped_score <= plain_score) << bytes;
   }
 }
 

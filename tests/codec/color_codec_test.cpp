@@ -63,8 +63,9 @@ TEST(ColorCodec, ByDefaultColourHasItsOwnStreamAndTheBudgetIsExact) {
   EXPECT_EQ(color.size(), report.color_stream_bytes);
   const SurfelSet out = decodeOrFail(file);
   ASSERT_TRUE(out.hasColors());
-  // The grid level is chosen on the geometry: J = 5 with and without the area warp, then J − 1.
-  EXPECT_EQ(report.level_trials, 3);
+  // The grid level is chosen on the geometry: J = 5 with and without the area warp, then J − 1,
+  // and the other map on J − 1 when that wins.
+  EXPECT_EQ(report.level_trials, report.level == 5 ? 3 : 4);
   // Colour is never sampled on a grid coarser than J = 5 (the first with more vertices than the
   // blob's 3000 surfels), and the decoder puts out one surfel per colour grid vertex.
   EXPECT_EQ(report.color_level, std::max(report.level, 5));
@@ -333,7 +334,8 @@ TEST(ColorCodec, WhereTheGeometryWouldBeRefinedTheColourGridsOwnLevelIsTriedToo)
     EXPECT_EQ(report.color_level, 5) << bytes;
     EXPECT_FALSE(hasStage(report, "geometry check")) << bytes;  // nothing is refined
     EXPECT_EQ(report.geometry_d2_loss_db, 0.0) << bytes;
-    EXPECT_DOUBLE_EQ(report.split_distortion, distortionAtLevelOffset(options, 0)) << bytes;
+    // No worse than level 5 on the warped map (the search may have kept the map as it is).
+    EXPECT_LE(report.split_distortion, distortionAtLevelOffset(options, 0)) << bytes;
     EXPECT_LT(report.split_distortion, distortionAtLevelOffset(options, -1)) << bytes;
     EXPECT_DOUBLE_EQ(combinedDistortion(blob(), decodeOrFail(file), options.color_importance), report.split_distortion);
   }
