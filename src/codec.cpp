@@ -924,8 +924,8 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
 // (at the geometry's part of the budget, with the fixed colour share 0.25 when the share is
 // automatic), decoded and scored by E_RMS² · D2 MSE: the geometric mean of the paper's measure
 // and pc_error's, so that a dB of either counts the same. The area warp is judged on the J grid
-// (warped and unwarped map) and the levels are tried with the winner; when another level wins,
-// the other map is tried on it too. Returns the best level, with its trial file and report when
+// (warped and unwarped map) and the levels are tried with the winner; when J − 1 wins, the
+// other map is tried on it too. Returns the best level, with its trial file and report when
 // the trial was the whole file (no split colour).
 // E_RMS costs more with larger sets and far more where a crushed map piles decoded points up (20 s
 // for one trial on the armadillo surfelized at 134k), so compress searches only inputs of at most
@@ -1003,8 +1003,9 @@ Result<LevelChoice> chooseLevel(Prepared& prepared, const CompressOptions& optio
       Icosphere::vertexCount(base + 1) <= kMaxTrialVertices) {
     if (Status s = trial(base + 1); !s.ok()) return s;
   }
-  if (!prepared.unwarped.empty() && best.level != base) {
-    // The warp was judged on the J grid: on the level that won, the other map may be the better.
+  if (!prepared.unwarped.empty() && best.level < base) {
+    // The warp was judged on the J grid: on the coarser level that won, the other map may be the
+    // better. (Not on J + 1, whose trial is the dearest: 3 s of the bunny's search.)
     const double kept_score = best_score;
     const bool kept_warp = r.area_warp_used;
     std::swap(prepared.map.sphere, prepared.unwarped);

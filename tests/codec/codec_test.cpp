@@ -331,9 +331,9 @@ TEST(Codec, TheAutomaticLevelKeepsTheBestOfItsCandidates) {
 }
 
 // With the area warp on (the default), the search codes the J grid on the warped map and on the
-// map as it is, keeps the better and goes on with it; when another level wins, the other map is
-// tried on that level too. The file scores no worse than either J file, nor than its own level's
-// file on either map.
+// map as it is, keeps the better and goes on with it; when J − 1 wins, the other map is tried on
+// it too. The file scores no worse than either J file, nor (on J − 1) than that level's file on
+// either map.
 TEST(Codec, AutomaticLevelWeighsTheAreaWarpOnTheBaseGrid) {
   for (std::size_t bytes : {400, 2400}) {
     CompressOptions options;
@@ -356,17 +356,18 @@ TEST(Codec, AutomaticLevelWeighsTheAreaWarpOnTheBaseGrid) {
     Result<std::vector<uint8_t>> own_plain = compress(blob(), own);
     ASSERT_TRUE(own_warped.ok() && own_plain.ok());
     EXPECT_EQ(*automatic, report.area_warp_used ? *own_warped : *own_plain) << bytes;
-    EXPECT_LE(levelScore(blob(), *automatic), std::min(levelScore(blob(), *own_warped), levelScore(blob(), *own_plain)))
-        << bytes;
+    if (report.level < warped_report.level) {
+      EXPECT_LE(levelScore(blob(), *automatic), std::min(levelScore(blob(), *own_warped), levelScore(blob(), *own_plain)))
+          << bytes;
+    }
     EXPECT_TRUE(warped_report.area_warp_used);
     EXPECT_FALSE(plain_report.area_warp_used);
     const double warped_score = levelScore(blob(), *warped), plain_score = levelScore(blob(), *plain);
     EXPECT_LE(levelScore(blob(), *automatic), std::min(warped_score, plain_score)) << bytes;
-    if (report.level == warped_report.level) {
-      EXPECT_EQ(report.level_trials, 3) << bytes;  // J twice, J − 1
-      EXPECT_EQ(report.area_warp_used, warped_score <= plain_score) << bytes;
+    if (report.level < warped_report.level) {
+      EXPECT_EQ(report.level_trials, 4) << bytes;  // J twice, J − 1, the other map on J − 1
     } else {
-      EXPECT_EQ(report.level_trials, 4) << bytes;  // and the other map on the level that won
+      EXPECT_EQ(report.area_warp_used, warped_score <= plain_score) << bytes;
     }
   }
 }

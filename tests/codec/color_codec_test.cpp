@@ -65,7 +65,7 @@ TEST(ColorCodec, ByDefaultColourHasItsOwnStreamAndTheBudgetIsExact) {
   ASSERT_TRUE(out.hasColors());
   // The grid level is chosen on the geometry: J = 5 with and without the area warp, then J − 1,
   // and the other map on J − 1 when that wins.
-  EXPECT_EQ(report.level_trials, report.level == 5 ? 3 : 4);
+  EXPECT_EQ(report.level_trials, report.level < 5 ? 4 : 3);
   // Colour is never sampled on a grid coarser than J = 5 (the first with more vertices than the
   // blob's 3000 surfels), and the decoder puts out one surfel per colour grid vertex.
   EXPECT_EQ(report.color_level, std::max(report.level, 5));
