@@ -430,10 +430,8 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
     const std::string cause =
         !topology.trusted()                  ? ""
         : topology.largest_piece.genus > 0 ? "; a handle or a tunnel has no fold-free map onto the sphere"
-        : topology.largest_piece.genus == 0
-            ? "; the surface is genus 0, so it is probably sampled too sparsely for the surfel graph to follow it, "
-              "or its normals are wrong"
-            : "";
+                                             : "; the surface is genus 0, so it is probably sampled too sparsely for the "
+                                               "surfel graph to follow it, or its normals are wrong";
     return Status(ErrorCode::kNotGenusZero,
                   std::string("compress: the spherical map stays folded on ") + evidence +
                       " (pulled back onto the surface), where a genus-0 surface maps without folds. The surfels have " +
@@ -1053,6 +1051,7 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
   Result<SphereMap> map = SphereMap{};
   if (options.sphere.empty()) {
     MappingOptions mapping = options.mapping;
+    mapping.topology = false;  // wanted only as the evidence of a map that stays folded
     if (options.progress)
       mapping.progress = [&](const std::string& step, double done) { options.progress("map: " + step, 0.05 + 0.55 * done); };
     map = mapToSphere(work, mapping, &r.mapping);

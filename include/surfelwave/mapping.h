@@ -144,7 +144,10 @@ struct MappingOptions {
   SphericalMdsOptions mds;
   FoldFreeOptions fold_free;
   std::size_t error_samples = 100;  // surfels of eq. 3
-  // At the start of each step ("graph", "references", "spherical MDS", "fold-free map",
+  // The "topology" step (MappingReport::topology). false: the topology is computed only where the
+  // map stays folded, as the evidence of why (in "measures").
+  bool topology = true;
+  // At the start of each step ("graph", "topology", "references", "spherical MDS", "fold-free map",
   // "measures"), with the fraction of the map's work done before it (typical shares, not timed).
   ProgressCallback progress;
 };
@@ -167,7 +170,7 @@ std::string describeSurfelTopology(const SurfelTopology& topology);
 
 struct MappingReport {
   SurfelGraphReport graph;
-  SurfelTopology topology;  // of the graph, computed before the map
+  SurfelTopology topology;  // of the graph (see MappingOptions::topology)
   SphericalMdsReport mds;
   FoldFreeReport fold_free;
   std::size_t references = 0;

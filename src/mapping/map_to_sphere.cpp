@@ -35,8 +35,10 @@ Result<SphereMap> mapToSphere(const SurfelSet& surfels, const MappingOptions& op
                       sizes + (r.graph.components > 5 ? ", ..." : "") +
                       "); a spherical map needs one connected genus-0 surface");
   }
-  clock.begin("topology", 0.01);
-  r.topology = surfelTopology(surfels, *graph);
+  if (options.topology) {
+    clock.begin("topology", 0.01);
+    r.topology = surfelTopology(surfels, *graph);
+  }
   clock.begin("references", 0.02);
   Result<ReferenceSet> refs = selectReferences(*graph, std::min(options.references, surfels.size()));
   if (!refs.ok()) return refs.status();
@@ -64,6 +66,7 @@ Result<SphereMap> mapToSphere(const SurfelSet& surfels, const MappingOptions& op
   }
   clock.begin("measures", 0.95);
   r.folded_fraction = foldedFraction(surfels, *graph, map.sphere);
+  if (!options.topology && r.folded_fraction > 0.0) r.topology = surfelTopology(surfels, *graph);
   map.error = mappingError(*graph, map.sphere, map.scale, options.error_samples);
   r.mapping_error_rms = map.error.rms;
   clock.finish();

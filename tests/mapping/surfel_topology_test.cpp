@@ -96,6 +96,27 @@ TEST(SurfelTopology, ATriangulationOfFewOfTheSurfelsIsNotTrusted) {
   EXPECT_EQ(describeSurfelTopology(good).rfind("genus 0 (Euler characteristic ", 0), 0u) << describeSurfelTopology(good);
 }
 
+TEST(SurfelTopology, TheMapComputesItAsAStepOrOnlyWhereTheMapStaysFolded) {
+  const SurfelSet s = surfelized("ellipsoid", 3000);
+  MappingOptions options;
+  options.references = 20;
+  MappingReport with, without;
+  ASSERT_TRUE(mapToSphere(s, options, &with).ok());
+  options.topology = false;
+  ASSERT_TRUE(mapToSphere(s, options, &without).ok());
+  EXPECT_EQ(with.topology.largest_piece.genus, 0);
+  EXPECT_GT(with.topology.triangles, 0u);
+  EXPECT_EQ(with.steps[1].stage, "topology");
+  EXPECT_EQ(without.folded_fraction, 0.0);
+  EXPECT_EQ(without.topology.triangles, 0u);  // fold-free: not needed
+  for (const StageTime& step : without.steps) EXPECT_NE(step.stage, "topology");
+  // A torus stays folded: the evidence is there without the step.
+  MappingReport torus;
+  ASSERT_TRUE(mapToSphere(surfelized("torus", 3000), options, &torus).ok());
+  EXPECT_GT(torus.folded_fraction, 0.0);
+  EXPECT_EQ(torus.topology.largest_piece.genus, 1);
+}
+
 TEST(SurfelTopology, TheSameOnOneAndTwoThreads) {
   const SurfelSet s = surfelized("torus", 8000);
   const int threads = omp_get_max_threads();
