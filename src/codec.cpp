@@ -454,13 +454,28 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
     // The finest mask level whose mask costs at most a share of the coefficient budget: J at
     // 1/64, J − 1 at 1/32, J − 2 at 1/16; else none.
     const std::size_t budget = limit > r.header_bytes ? limit - r.header_bytes : 0;
-    for (const auto& [mask_level, share] : {std::pair{level, 64}, std::pair{level - 1, 32}, std::pair{level - 2, 16}}) {
+    const int coarsest = level - 2;
+    for (const auto& [mask_level, share] : {std::pair{level, 64}, std::pair{level - 1, 32}, std::pair{coarsest, 16}}) {
       if (mask_level < 0 || std::find(far.begin(), far.end(), 1) == far.end()) break;
       const std::vector<uint8_t> trimmed = trimFlags(far, *grid, mask_level);
       if (std::find(trimmed.begin(), trimmed.end(), 1) == trimmed.end()) continue;
       const CodedMask mask = encodeTrimMaskCheaper(trimmed, *grid, mask_level);
       if (limit > 0 && mask.bytes.size() * std::size_t(share) > budget) continue;
-      appendMaskBlock(mask, mask_level, front_blocks);
+      // A finer mask than J − 2's is deferred behind J − 2's (version 1.7), so that a prefix too
+      // short for it trims with the coarse one, as a file of that size would, instead of spending
+      // its coefficient bytes on a mask sized for the whole file.
+      std::vector<uint8_t> coarse_trimmed;
+      if (mask_level > coarsest && coarsest >= 0) coarse_trimmed = trimFlags(far, *grid, coarsest);
+      const CodedMask coarse_mask = std::find(coarse_trimmed.begin(), coarse_trimmed.end(), 1) != coarse_trimmed.end()
+                                        ? encodeTrimMaskCheaper(coarse_trimmed, *grid, coarsest)
+                                        : CodedMask{};
+      if (!coarse_mask.bytes.empty() && coarse_mask.bytes.size() < mask.bytes.size()) {
+        appendMaskBlock(coarse_mask, coarsest, front_blocks);
+        appendMaskBlock(mask, mask_level, deferred_blocks);
+        header.flags |= kFlagRefinedTrimMask;
+      } else {
+        appendMaskBlock(mask, mask_level, front_blocks);
+      }
       kept = keptVertices(*grid, mask_level, trimmed);
       trimmed_regions = trimmed;
       trim_level = mask_level;
@@ -468,6 +483,7 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
       break;
     }
   }
+  r.trim_mask_bytes = front_blocks.size() + deferred_blocks.size();
 
   // Split colour lives on a grid color_level_offset levels finer (the decoder subdivides the
   // geometry to it), never coarser than the first level with more vertices than surfels: the
@@ -523,7 +539,7 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
     if (count > 0 && (limit == 0 || 8 * mask.bytes.size() <= budget)) {
       r.snapped_vertices = count;
       appendMaskBlock(mask, color_level, deferred_blocks);
-      r.snap_mask_bytes = deferred_blocks.size();
+      r.snap_mask_bytes = deferred_blocks.size() + front_blocks.size() - r.trim_mask_bytes;
     } else if (count > 0 && !kept.empty()) {
       // The decoder will not snap: the trimmed vertices' colour targets are refined as it refines.
       refined.bottomRows(refined.rows() - signal->rows()).setZero();
@@ -568,7 +584,6 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
     return Status(ErrorCode::kInvalidArgument, "compress: a budget of " + std::to_string(limit) +
                                                    " bytes does not hold the " + std::to_string(r.header_bytes) +
                                                    "-byte header and the streams' first bytes");
-  r.trim_mask_bytes = front_blocks.size();
   if (r.trim_mask_bytes > 0) header.flags |= kFlagTrimMask;
   if (r.snap_mask_bytes > 0) header.flags |= kFlagSnapMask;
   const CoefficientTree tree = buildCoefficientTree(*grid);
@@ -1222,7 +1237,7 @@ Result<DecodedSurface> decompress(const uint8_t* data, std::size_t size, const D
   // describe the bytes after it. `required` ≥ 0: the only level the mask may have,
   // `required_name` says which.
   auto readMask = [&](const uint8_t*& stream, std::size_t& stream_size, const char* what, bool finer, int required,
-                      const char* required_name, int& mask_level) -> Result<std::vector<uint8_t>> {
+                      const char* required_name, int& mask_level, int above = -1) -> Result<std::vector<uint8_t>> {
     std::size_t mask_size = 0, used = 0;
     for (int shift = 0;; shift += 7, ++used) {
       if (used >= stream_size) return Status(ErrorCode::kTruncated, std::string("cut inside the ") + what + ", before the first coefficient");
@@ -1244,6 +1259,9 @@ Result<DecodedSurface> decompress(const uint8_t* data, std::size_t size, const D
       return Status(ErrorCode::kCorruptStream, std::string(what) + " level " + std::to_string(mask_level) + " is " +
                                                    (finer ? "not finer than" : "finer than") + " the grid level " +
                                                    std::to_string(coded_level));
+    if (mask_level <= above)
+      return Status(ErrorCode::kCorruptStream, std::string(what) + " level " + std::to_string(mask_level) +
+                                                   " is not finer than the hole mask's " + std::to_string(above));
     Result<std::vector<uint8_t>> mask =
         decodeTrimMask(stream + used, mask_size, mask_level > coded_level ? *Icosphere::get(mask_level) : *coded_grid, mask_level, model);
     stream += used + mask_size;
@@ -1262,7 +1280,14 @@ Result<DecodedSurface> decompress(const uint8_t* data, std::size_t size, const D
   // The snap and outlier masks follow the hole mask (versions 1.3, 1.4) or, deferred (1.5), the
   // first P coefficient bytes; a prefix that ends before they do decodes those P bytes without them.
   std::vector<uint8_t> joined;  // deferred: the coefficient bytes on both sides of the masks
+  std::vector<uint8_t> refined_trimmed;  // the refined hole mask (1.7), which replaces the first
+  int refined_level = 0;
   auto readLaterMasks = [&](const uint8_t*& at, std::size_t& left) -> Status {
+    if (header.flags & kFlagRefinedTrimMask) {
+      Result<std::vector<uint8_t>> mask = readMask(at, left, "refined hole mask", false, -1, "", refined_level, mask_level);
+      if (!mask.ok()) return mask.status();
+      refined_trimmed = std::move(*mask);
+    }
     if (header.flags & kFlagSnapMask) {
       // (The encoder's geometry-only trial files carry a snap mask too.)
       Result<std::vector<uint8_t>> mask =
@@ -1295,6 +1320,10 @@ Result<DecodedSurface> decompress(const uint8_t* data, std::size_t size, const D
       outliers.clear();
       stream_size = std::min(p, stream_size);
     } else {
+      if (!refined_trimmed.empty()) {
+        trimmed = std::move(refined_trimmed);
+        mask_level = refined_level;
+      }
       joined.assign(stream, stream + p);
       joined.insert(joined.end(), at, at + left);
       stream = joined.data();

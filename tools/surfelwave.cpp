@@ -710,7 +710,7 @@ int runDecompress(const DecompressArgs& a, const OutputOptions& output) {
   } else {
     std::fprintf(stderr, "surfelwave: decoded %zu bytes%s -> %zu surfels (level %d) in %.0f ms\n", report.bytes_read,
                  report.truncated     ? " (a cut stream: coarser surface)"
-                 : report.masks_cut ? " (cut before its snap and outlier masks)"
+                 : report.masks_cut ? " (cut before its deferred masks)"
                                       : "",
                  decoded->surfels.size(), report.level, ms);
   }

@@ -118,7 +118,8 @@ struct CompressReport {
   double area_spread_before = 0.0;     // log10 of the p90 / p10 of surface area per sphere area,
   double area_spread_after = 0.0;      // before and after the warp
   std::size_t trimmed_vertices = 0;   // grid vertices the decoder drops (holes of the input)
-  std::size_t trim_mask_bytes = 0;    // their mask, at the start of the stream
+  std::size_t trim_mask_bytes = 0;    // their mask, at the start of the stream (with a coarse one
+                                      // there and this one deferred, both: FORMAT.md §3.1)
   std::size_t snapped_vertices = 0;   // colour-grid vertices above the grid level that the decoder's
   std::size_t snap_mask_bytes = 0;    // refinement snaps onto an edge end (FORMAT.md §3.3), their mask
   std::size_t outlier_vertices = 0;   // decoded vertices far off the input that the decoder drops
@@ -168,7 +169,8 @@ struct DecompressReport {
   std::size_t surfels_in = 0;       // of the original input, as the header says
   std::size_t bytes_read = 0;       // of the file, header included
   bool truncated = false;           // the stream was cut: a coarser surface, the checksum not verified
-  bool masks_cut = false;           // cut before its deferred snap and outlier masks end: decoded without them
+  bool masks_cut = false;           // cut before its deferred masks end: decoded without them (and with
+                                    // the first hole mask where a refined one was deferred)
   bool complete = false;            // every coded bit-plane was decoded
   int planes_completed = 0;
   std::size_t geometry_stream_bytes = 0;  // with split colour: bytes of each stream decoded

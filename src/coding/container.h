@@ -15,7 +15,7 @@
 namespace surfelwave {
 
 inline constexpr uint8_t kFormatMajor = 1;
-inline constexpr uint8_t kFormatMinor = 6;  // a file is written as the oldest minor version that has its flags (writeContainer)
+inline constexpr uint8_t kFormatMinor = 7;  // a file is written as the oldest minor version that has its flags (writeContainer)
 inline constexpr int kMaxLevel = 10;
 inline constexpr int kMaxChannels = 8;
 
@@ -29,13 +29,16 @@ enum ChannelLayout : uint8_t { kLayoutGeometry = 1, kLayoutColor = 2 };
 // kFlagDeferredMasks (1.5): the snap and outlier masks follow the first P coefficient bytes
 // instead (§3.5), so that a shorter prefix decodes without them. Version 1.6 (no new flag): a mask's
 // flags may be modelled with their same-level neighbours too, per bit 7 of its level byte (§3.1).
+// kFlagRefinedTrimMask (1.7): the deferred blocks start with a finer hole mask that replaces the
+// one at the stream's start, so that a prefix before them trims with the coarse one (§3.1, §3.5).
 enum ContainerFlags : uint8_t {
   kFlagTrimMask = 1,
   kFlagLocalFrames = 2,
   kFlagSplitColor = 4,
   kFlagSnapMask = 8,
   kFlagOutlierMask = 16,
-  kFlagDeferredMasks = 32
+  kFlagDeferredMasks = 32,
+  kFlagRefinedTrimMask = 64
 };
 
 struct ContainerHeader {

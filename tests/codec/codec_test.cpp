@@ -291,6 +291,61 @@ TEST(Codec, AHoleIsTrimmedByTheMaskAndAClosedSurfaceSendsNone) {
   EXPECT_EQ((*whole)[15] & kFlagTrimMaskForTests, 0);
 }
 
+// A large file's hole mask at level J is deferred behind J − 2's (version 1.7): a prefix before the
+// deferred masks trims with the coarse mask, the whole file with the fine one.
+TEST(Codec, AFineHoleMaskIsDeferredBehindACoarseOne) {
+  const SurfelSet open = openBlob();
+  CompressOptions options;
+  options.bytes = 24000;
+  options.level_offset = 0;
+  options.drop_outliers = false;
+  CompressReport report;
+  Result<std::vector<uint8_t>> file = compress(open, options, &report);
+  ASSERT_TRUE(file.ok()) << file.status().toString();
+  constexpr uint8_t kRefinedFlag = 64, kDeferredFlag = 32;  // docs/FORMAT.md: header byte 15
+  ASSERT_EQ((*file)[15] & (kFlagTrimMaskForTests | kDeferredFlag | kRefinedFlag),
+            kFlagTrimMaskForTests | kDeferredFlag | kRefinedFlag);
+  EXPECT_EQ((*file)[5], 7);
+  const std::size_t vertices = Icosphere::vertexCount(report.level);
+  const std::size_t header = 78;
+  // Stream: the coarse mask block (size, level J − 2, flags), then P (u32) and P coefficient bytes.
+  const std::size_t coarse_size = (*file)[header];
+  ASSERT_LT(coarse_size, 0x80u);
+  EXPECT_EQ((*file)[header + 1] & 0x7F, report.level - 2);
+  const std::size_t p_at = header + 2 + coarse_size;
+  uint32_t p = 0;
+  std::memcpy(&p, file->data() + p_at, 4);
+  ASSERT_GT(p, 16u);
+  const std::size_t fine_at = p_at + 4 + p;  // the refined mask block: size, level J, flags
+  EXPECT_EQ((*file)[fine_at + 1] & 0x7F, report.level);
+  EXPECT_LT(coarse_size, std::size_t((*file)[fine_at]));
+
+  DecompressReport whole_report, prefix_report;
+  DecompressOptions whole_options;
+  Result<DecodedSurface> whole = decompress(file->data(), file->size(), whole_options, &whole_report);
+  ASSERT_TRUE(whole.ok()) << whole.status().toString();
+  EXPECT_FALSE(whole_report.masks_cut);
+  EXPECT_EQ(whole_report.trimmed_vertices, report.trimmed_vertices);
+  EXPECT_EQ(whole->surfels.size() + report.trimmed_vertices, vertices);
+  DecompressOptions prefix_options;
+  prefix_options.max_bytes = p_at + 4 + p / 2;
+  Result<DecodedSurface> prefix = decompress(file->data(), file->size(), prefix_options, &prefix_report);
+  ASSERT_TRUE(prefix.ok()) << prefix.status().toString();
+  EXPECT_TRUE(prefix_report.masks_cut);
+  EXPECT_GT(prefix_report.trimmed_vertices, 0u);
+  EXPECT_NE(prefix_report.trimmed_vertices, report.trimmed_vertices);
+  EXPECT_EQ(prefix->surfels.size() + prefix_report.trimmed_vertices, vertices);
+  const double criterion =
+      options.trim_factor * *std::max_element(open.radius.begin(), open.radius.end()) / diagonal(open);
+  EXPECT_LT(farthestDecoded(open, whole->surfels), criterion);
+  // A refined mask no finer than the first is refused.
+  std::vector<uint8_t> corrupt = *file;
+  corrupt[fine_at + 1] = uint8_t((corrupt[fine_at + 1] & 0x80) | (report.level - 2));
+  Result<DecodedSurface> refused = decompress(corrupt.data(), corrupt.size() - 1, whole_options);  // cut: no CRC check
+  ASSERT_FALSE(refused.ok());
+  EXPECT_NE(refused.status().message().find("not finer than the hole mask's"), std::string::npos) << refused.status().message();
+}
+
 // E_RMS² · D2 MSE of the decoded file: what the automatic level minimises.
 double levelScore(const SurfelSet& input, const std::vector<uint8_t>& file) {
   const DecodedSurface out = decoded(file);

@@ -165,12 +165,12 @@ TEST(Container, TheTrimFlagIsKeptAndUnknownFlagsAreRefused) {
     ASSERT_TRUE(view.ok()) << view.status().toString();
     EXPECT_EQ(view->header.flags, kFlagTrimMask | flag);
   }
-  h.flags = 64;
+  h.flags = 128;
   const std::vector<uint8_t> unknown = writeContainer(h, stream.data(), stream.size());
   Result<ContainerView> refused = readContainer(unknown.data(), unknown.size(), "f.sfw");
   ASSERT_FALSE(refused.ok());
   EXPECT_EQ(refused.status().code(), ErrorCode::kCorruptStream);
-  EXPECT_NE(refused.status().message().find("unknown header flags 64"), std::string::npos) << refused.status().message();
+  EXPECT_NE(refused.status().message().find("unknown header flags 128"), std::string::npos) << refused.status().message();
 }
 
 TEST(Container, DeferredMasksAreVersion1_6AndNeedAMask) {
@@ -190,8 +190,28 @@ TEST(Container, DeferredMasksAreVersion1_6AndNeedAMask) {
   Result<ContainerView> refused = readContainer(alone.data(), alone.size(), "f.sfw");
   ASSERT_FALSE(refused.ok());
   EXPECT_EQ(refused.status().code(), ErrorCode::kCorruptStream);
-  EXPECT_NE(refused.status().message().find("deferred masks without a snap or outlier mask"), std::string::npos)
+  EXPECT_NE(refused.status().message().find("deferred masks without a refined hole, snap or outlier mask"), std::string::npos)
       << refused.status().message();
+}
+
+TEST(Container, ARefinedHoleMaskIsVersion1_7AndNeedsAHoleMaskAndDeferral) {
+  const std::vector<uint8_t> stream = someStream();
+  ContainerHeader h = sixChannelHeader();
+  h.flags = kFlagTrimMask | kFlagDeferredMasks | kFlagRefinedTrimMask;
+  const std::vector<uint8_t> file = writeContainer(h, stream.data(), stream.size());
+  EXPECT_EQ(file[5], 7);
+  Result<ContainerView> view = readContainer(file.data(), file.size());
+  ASSERT_TRUE(view.ok()) << view.status().toString();
+  EXPECT_EQ(view->header.flags, kFlagTrimMask | kFlagDeferredMasks | kFlagRefinedTrimMask);
+  for (const uint8_t flags : {uint8_t(kFlagDeferredMasks | kFlagRefinedTrimMask), uint8_t(kFlagTrimMask | kFlagRefinedTrimMask),
+                              uint8_t(kFlagTrimMask | kFlagSnapMask | kFlagRefinedTrimMask)}) {
+    h.flags = flags;
+    const std::vector<uint8_t> bad = writeContainer(h, stream.data(), stream.size());
+    Result<ContainerView> refused = readContainer(bad.data(), bad.size(), "f.sfw");
+    ASSERT_FALSE(refused.ok()) << "flags " << int(flags);
+    EXPECT_EQ(refused.status().code(), ErrorCode::kCorruptStream);
+    EXPECT_NE(refused.status().message().find("a refined hole mask without"), std::string::npos) << refused.status().message();
+  }
 }
 
 TEST(Container, ANewerMajorVersionIsRefusedAndANewerMinorIsRead) {
