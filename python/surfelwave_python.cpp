@@ -540,6 +540,8 @@ py::tuple pyDecompress(py::buffer data, std::optional<std::size_t> max_bytes, st
   r["complete"] = report.complete;
   r["planes_completed"] = report.planes_completed;
   r["trimmed_vertices"] = report.trimmed_vertices;
+  r["hole_mask_level"] = report.hole_mask_level;
+  r["hole_mask_refined"] = report.hole_mask_refined;
   r["outlier_vertices"] = report.outlier_vertices;
   r["snapped_vertices"] = report.snapped_vertices;
   r["stages"] = stagesDict(report.stages);
@@ -706,7 +708,7 @@ py::tuple pyMapToSphere(py::object surfels, std::size_t refs, bool baseline, boo
   t["genus"] = topology.largest_piece.genus;
   t["euler_characteristic"] = topology.largest_piece.euler;
   t["boundary_loops"] = topology.largest_piece.boundary_loops;
-  t["pieces"] = topology.pieces;
+  t["triangulation_pieces"] = topology.pieces;
   t["triangles"] = topology.triangles;
   t["split_surfels"] = topology.split_surfels;
   t["coverage"] = number(topology.coverage);
@@ -881,7 +883,7 @@ coded, and "faces", the grid triangles among them (outward). level: the output g
 coded one the surface is refined by butterfly subdivision. keep_outliers: keep the vertices the file's
 outlier mask drops (decoded vertices far off the input). The report has the keys of
 `decompress --json` (surfels_out, surfels_in, coded_level, level, bytes_read, truncated, masks_cut,
-complete, planes_completed, trimmed_vertices, outlier_vertices, snapped_vertices, stages, ms). Memory-safe on any bytes: a damaged stream raises
+complete, planes_completed, trimmed_vertices, hole_mask_level, hole_mask_refined, outlier_vertices, snapped_vertices, stages, ms). Memory-safe on any bytes: a damaged stream raises
 surfelwave.Error (corrupt_stream, truncated, newer_version, ...). Cost: O(grid vertices).)");
 
   m.def("error", &pyError, "reference"_a, "test"_a, py::kw_only(), "peak"_a = py::none(), "own_normals"_a = false,
@@ -925,7 +927,7 @@ Maps a genus-0 surfel set onto the unit sphere (dense spherical MDS of `refs` fa
 then fold removal unless keep_folds): (N, 3) unit vectors, one per surfel, as `surfelwave map` writes in
 u_x u_y u_z, and a report with the keys of `map --json` (refs, mapping_error_rms, folded_fraction,
 folded_before_repair, stress, fold_free_steps [{step, stress, ms, newton_steps}], scale, coverage,
-topology {genus, euler_characteristic, boundary_loops, pieces, triangles, split_surfels, coverage},
+topology {genus, euler_characteristic, boundary_loops, triangulation_pieces, triangles, split_surfels, coverage},
 steps {step: ms}, ms) plus "mapping_error" (N,), eq. 3 per surfel.
 scale: "fitted", "farthest-pair" or "median". baseline: the paper's Table 4 baseline. Missing normals
 and radii are estimated. Cost: refs Dijkstra runs and O(refs * N) per MDS sweep.)");

@@ -1323,6 +1323,7 @@ Result<DecodedSurface> decompress(const uint8_t* data, std::size_t size, const D
       if (!refined_trimmed.empty()) {
         trimmed = std::move(refined_trimmed);
         mask_level = refined_level;
+        r.hole_mask_refined = true;
       }
       joined.assign(stream, stream + p);
       joined.insert(joined.end(), at, at + left);
@@ -1417,6 +1418,7 @@ Result<DecodedSurface> decompress(const uint8_t* data, std::size_t size, const D
     // go (those of the outlier mask's level that the decoded level has).
     std::vector<uint8_t> kept = trimmed.empty() ? std::vector<uint8_t>(v, 1) : keptVertices(*Icosphere::get(level), mask_level, trimmed);
     r.trimmed_vertices = std::size_t(std::count(kept.begin(), kept.end(), 0));
+    if (!trimmed.empty()) r.hole_mask_level = mask_level;
     for (std::size_t i = 0; i < std::min(v, outliers.size()); ++i)
       if (outliers[i] && kept[i]) {
         kept[i] = 0;

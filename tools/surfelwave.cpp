@@ -149,6 +149,8 @@ int runInfoStream(const std::string& path, bool json) {
         .add("geometry_stream_bytes", r.geometry_stream_bytes)
         .add("color_stream_bytes", r.color_stream_bytes)
         .add("trimmed_vertices", r.trimmed_vertices)
+        .add("hole_mask_level", r.hole_mask_level)
+        .add("hole_mask_refined", r.hole_mask_refined)
         .add("snapped_vertices", r.snapped_vertices)
         .add("outlier_vertices", r.outlier_vertices)
         .add("truncated", r.truncated)
@@ -168,8 +170,12 @@ int runInfoStream(const std::string& path, bool json) {
                 r.color_level, r.color_share, r.geometry_stream_bytes, r.color_stream_bytes);
   else
     std::printf("colour          %s\n", r.color ? "joint with the geometry (one KLT, one stream)" : "none");
-  std::printf("masks           %zu vertices trimmed, %zu snapped, %zu outliers dropped\n", r.trimmed_vertices,
-              r.snapped_vertices, r.outlier_vertices);
+  std::string hole_mask;
+  if (r.hole_mask_level >= 0)
+    hole_mask = " (hole mask on level " + std::to_string(r.hole_mask_level) +
+                (r.hole_mask_refined ? ", the deferred one that refines the first" : "") + ")";
+  std::printf("masks           %zu vertices trimmed%s, %zu snapped, %zu outliers dropped\n", r.trimmed_vertices,
+              hole_mask.c_str(), r.snapped_vertices, r.outlier_vertices);
   if (r.truncated)
     std::printf("stream          cut: a prefix of a longer file, %d bit-planes whole\n", r.planes_completed);
   else if (r.complete)
@@ -225,6 +231,7 @@ int runInfo(const std::string& path, const std::string& texture_path, bool json)
                              .add("euler_characteristic", static_cast<int>(topology.euler))
                              .add("boundary_loops", topology.boundary_loops)
                              .add("pieces", pieces)
+                             .add("triangulation_pieces", from_faces ? faces.components : points.pieces)
                              .add("coverage", from_faces ? 1.0 : points.coverage))
         .add("read", reportJson(report))
         .add("ms", millisecondsSince(start));
@@ -419,7 +426,7 @@ JsonObject topologyJson(const sw::SurfelTopology& t) {
       .add("genus", t.largest_piece.genus)
       .add("euler_characteristic", static_cast<int>(t.largest_piece.euler))
       .add("boundary_loops", t.largest_piece.boundary_loops)
-      .add("pieces", t.pieces)
+      .add("triangulation_pieces", t.pieces)
       .add("triangles", t.triangles)
       .add("split_surfels", t.split_surfels)
       .add("coverage", t.coverage);
@@ -701,6 +708,8 @@ int runDecompress(const DecompressArgs& a, const OutputOptions& output) {
         .add("complete", report.complete)
         .add("planes_completed", report.planes_completed)
         .add("trimmed_vertices", report.trimmed_vertices)
+        .add("hole_mask_level", report.hole_mask_level)
+        .add("hole_mask_refined", report.hole_mask_refined)
         .add("outlier_vertices", report.outlier_vertices)
         .add("snapped_vertices", report.snapped_vertices)
         .add("stages", stagesJson(report.stages))

@@ -176,6 +176,8 @@ struct DecompressReport {
   std::size_t geometry_stream_bytes = 0;  // with split colour: bytes of each stream decoded
   std::size_t color_stream_bytes = 0;
   std::size_t trimmed_vertices = 0;  // grid vertices dropped by the hole mask
+  int hole_mask_level = -1;          // the level of the hole mask applied (−1: none)
+  bool hole_mask_refined = false;    // it is the deferred refined mask (FORMAT.md §3.1), not the first
   std::size_t outlier_vertices = 0;  // and by the outlier mask (not counting those the hole mask drops)
   std::size_t snapped_vertices = 0;  // refined vertices the snap mask puts on an edge end
   std::vector<StageTime> stages;

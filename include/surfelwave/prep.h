@@ -69,6 +69,8 @@ struct MeshTopology {
 MeshTopology meshTopology(const Mesh& mesh);
 // "genus 1, Euler characteristic 0, 0 boundary loops, 1 component".
 std::string describeTopology(const MeshTopology& topology);
+// Its middle part, which describeSurfelTopology shares: "Euler characteristic 0, 0 boundary loops".
+std::string describeEulerAndBoundary(const MeshTopology& topology);
 
 // Reads any supported file as surfels: meshes through meshToSurfels, then completeAttributes.
 // A file with faces also gives its topology in *topology (else topology->components = 0).

@@ -216,9 +216,8 @@ std::string describeSurfelTopology(const SurfelTopology& t) {
   if (!t.trusted())
     return std::string("no genus that can be trusted: a local triangulation holds only ") + coverage +
            " of the surfels in one piece";
-  std::string s = "genus " + std::to_string(m.genus) + " (";
-  s += "Euler characteristic " + std::to_string(m.euler) + ", " + std::to_string(m.boundary_loops) + " boundary loop" +
-       (m.boundary_loops == 1 ? "" : "s") + ") on a local triangulation of " + coverage + " of the surfels";
+  std::string s = "genus " + std::to_string(m.genus) + " (" + describeEulerAndBoundary(m) + ") on a local triangulation of " +
+                  coverage + " of the surfels";
   if (t.pieces > 1) s += " (its largest of " + std::to_string(t.pieces) + " pieces)";
   return s;
 }

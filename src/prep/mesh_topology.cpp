@@ -45,12 +45,15 @@ MeshTopology meshTopology(const Mesh& mesh) {
   return t;
 }
 
+std::string describeEulerAndBoundary(const MeshTopology& t) {
+  return "Euler characteristic " + std::to_string(t.euler) + ", " + std::to_string(t.boundary_loops) + " boundary loop" +
+         (t.boundary_loops == 1 ? "" : "s");
+}
+
 std::string describeTopology(const MeshTopology& t) {
   std::string s;
   if (t.genus >= 0) s = "genus " + std::to_string(t.genus) + ", ";
-  s += "Euler characteristic " + std::to_string(t.euler) + ", " + std::to_string(t.boundary_loops) + " boundary loop" +
-       (t.boundary_loops == 1 ? "" : "s") + ", " + std::to_string(t.components) + " component" +
-       (t.components == 1 ? "" : "s");
+  s += describeEulerAndBoundary(t) + ", " + std::to_string(t.components) + " component" + (t.components == 1 ? "" : "s");
   if (t.non_manifold_edges > 0) s += ", " + std::to_string(t.non_manifold_edges) + " non-manifold edges";
   return s;
 }

@@ -75,6 +75,10 @@ TEST(Cli, InfoGivesTheGenusOfAMeshFromItsFacesAndOfAPointSetFromATriangulation) 
   ASSERT_EQ(run("generate two-spheres " + two.string() + " --count 3000").exit_code, 0);
   r = run("info " + two.string() + " --json");
   EXPECT_NE(r.out.find("\"pieces\": 2,"), std::string::npos) << r.out;
+  // Its local triangulation has at least those two.
+  const std::size_t key = r.out.find("\"triangulation_pieces\": ");
+  ASSERT_NE(key, std::string::npos) << r.out;
+  EXPECT_GE(std::stoi(r.out.substr(key + 24)), 2) << r.out;
 }
 
 TEST(Cli, InfoReportsEstimatedAttributesOfABareMesh) {

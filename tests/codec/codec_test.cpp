@@ -325,6 +325,8 @@ TEST(Codec, AFineHoleMaskIsDeferredBehindACoarseOne) {
   Result<DecodedSurface> whole = decompress(file->data(), file->size(), whole_options, &whole_report);
   ASSERT_TRUE(whole.ok()) << whole.status().toString();
   EXPECT_FALSE(whole_report.masks_cut);
+  EXPECT_EQ(whole_report.hole_mask_level, report.level);
+  EXPECT_TRUE(whole_report.hole_mask_refined);
   EXPECT_EQ(whole_report.trimmed_vertices, report.trimmed_vertices);
   EXPECT_EQ(whole->surfels.size() + report.trimmed_vertices, vertices);
   DecompressOptions prefix_options;
@@ -332,6 +334,8 @@ TEST(Codec, AFineHoleMaskIsDeferredBehindACoarseOne) {
   Result<DecodedSurface> prefix = decompress(file->data(), file->size(), prefix_options, &prefix_report);
   ASSERT_TRUE(prefix.ok()) << prefix.status().toString();
   EXPECT_TRUE(prefix_report.masks_cut);
+  EXPECT_EQ(prefix_report.hole_mask_level, report.level - 2);
+  EXPECT_FALSE(prefix_report.hole_mask_refined);
   EXPECT_GT(prefix_report.trimmed_vertices, 0u);
   EXPECT_NE(prefix_report.trimmed_vertices, report.trimmed_vertices);
   EXPECT_EQ(prefix->surfels.size() + prefix_report.trimmed_vertices, vertices);

@@ -13,6 +13,7 @@
 #include "surfelwave/generate.h"
 #include "surfelwave/mapping.h"
 #include "surfelwave/prep.h"
+#include "surfelized_shape.h"
 
 namespace surfelwave {
 namespace {
@@ -38,13 +39,7 @@ Problem makeProblem(SurfelSet surfels, std::size_t references) {
 }
 
 Problem generated(const std::string& shape, std::size_t count, std::size_t references) {
-  Result<Mesh> mesh = generateMesh(shape, 64);
-  EXPECT_TRUE(mesh.ok());
-  SurfelizeOptions options;
-  options.count = count;
-  Result<SurfelSet> surfels = surfelize(*mesh, options);
-  EXPECT_TRUE(surfels.ok());
-  return makeProblem(std::move(*surfels), references);
+  return makeProblem(surfelizedShape(shape, count), references);
 }
 
 double maxUnitError(const SpherePoints& x) {

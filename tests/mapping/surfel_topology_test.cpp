@@ -7,6 +7,7 @@
 #include "prep/analytic_samples.h"
 #include "surfelwave/generate.h"
 #include "surfelwave/mapping.h"
+#include "surfelized_shape.h"
 
 namespace surfelwave {
 namespace {
@@ -15,16 +16,6 @@ SurfelTopology topologyOf(const SurfelSet& s) {
   Result<SurfelGraph> g = buildSurfelGraph(s);
   EXPECT_TRUE(g.ok());
   return g.ok() ? surfelTopology(s, *g) : SurfelTopology{};
-}
-
-SurfelSet surfelized(const std::string& shape, std::size_t count) {
-  Result<Mesh> mesh = generateMesh(shape, 64);
-  EXPECT_TRUE(mesh.ok());
-  SurfelizeOptions options;
-  options.count = count;
-  Result<SurfelSet> s = surfelize(*mesh, options);
-  EXPECT_TRUE(s.ok());
-  return *s;
 }
 
 TEST(SurfelTopology, ARegularGridTriangulatesWholeThroughItsCoCircularSquares) {
@@ -59,13 +50,13 @@ TEST(SurfelTopology, SpheresAndAnOpenCylinderAreGenusZero) {
 }
 
 TEST(SurfelTopology, ATorusIsGenusOneAndTwoSpheresAreTwoPieces) {
-  const SurfelTopology torus = topologyOf(surfelized("torus", 8000));
+  const SurfelTopology torus = topologyOf(surfelizedShape("torus", 8000));
   EXPECT_EQ(torus.largest_piece.genus, 1);
   EXPECT_EQ(torus.largest_piece.euler + std::ptrdiff_t(torus.largest_piece.boundary_loops), 0);
   EXPECT_GT(torus.coverage, 0.99);
   for (const char* shape : {"sphere", "ellipsoid", "blob"})
-    EXPECT_EQ(topologyOf(surfelized(shape, 8000)).largest_piece.genus, 0) << shape;
-  const SurfelTopology two = topologyOf(surfelized("two-spheres", 8000));
+    EXPECT_EQ(topologyOf(surfelizedShape(shape, 8000)).largest_piece.genus, 0) << shape;
+  const SurfelTopology two = topologyOf(surfelizedShape("two-spheres", 8000));
   EXPECT_GE(two.pieces, 2u);
   EXPECT_EQ(two.largest_piece.genus, 0);
   EXPECT_LT(two.coverage, 0.75);  // the larger sphere's share of the surfels, not the whole
@@ -73,7 +64,7 @@ TEST(SurfelTopology, ATorusIsGenusOneAndTwoSpheresAreTwoPieces) {
 
 TEST(SurfelTopology, NoiseOpensHolesButLeavesTheGenus) {
   for (const char* shape : {"sphere", "torus"}) {
-    SurfelSet s = surfelized(shape, 8000);
+    SurfelSet s = surfelizedShape(shape, 8000);
     std::mt19937_64 random(7);
     std::normal_distribution<double> noise(0.0, 0.15);
     for (std::size_t i = 0; i < s.size(); ++i) s.position[i] += noise(random) * s.radius[i] * s.normal[i];
@@ -97,7 +88,7 @@ TEST(SurfelTopology, ATriangulationOfFewOfTheSurfelsIsNotTrusted) {
 }
 
 TEST(SurfelTopology, TheMapComputesItAsAStepOrOnlyWhereTheMapStaysFolded) {
-  const SurfelSet s = surfelized("ellipsoid", 3000);
+  const SurfelSet s = surfelizedShape("ellipsoid", 3000);
   MappingOptions options;
   options.references = 20;
   MappingReport with, without;
@@ -112,13 +103,13 @@ TEST(SurfelTopology, TheMapComputesItAsAStepOrOnlyWhereTheMapStaysFolded) {
   for (const StageTime& step : without.steps) EXPECT_NE(step.stage, "topology");
   // A torus stays folded: the evidence is there without the step.
   MappingReport torus;
-  ASSERT_TRUE(mapToSphere(surfelized("torus", 3000), options, &torus).ok());
+  ASSERT_TRUE(mapToSphere(surfelizedShape("torus", 3000), options, &torus).ok());
   EXPECT_GT(torus.folded_fraction, 0.0);
   EXPECT_EQ(torus.topology.largest_piece.genus, 1);
 }
 
 TEST(SurfelTopology, TheSameOnOneAndTwoThreads) {
-  const SurfelSet s = surfelized("torus", 8000);
+  const SurfelSet s = surfelizedShape("torus", 8000);
   const int threads = omp_get_max_threads();
   omp_set_num_threads(1);
   const SurfelTopology one = topologyOf(s);
