@@ -570,6 +570,10 @@ py::dict pyError(py::object reference, py::object test, std::optional<double> pe
   r["e_rms_dbb"] = number(mls.e_rms);
   r["d1_psnr"] = number(points.d1_psnr);
   r["d2_psnr"] = number(points.d2_psnr);
+  r["d1_psnr_ref_to_test"] = number(points.d1_psnr_ref_to_test);
+  r["d1_psnr_test_to_ref"] = number(points.d1_psnr_test_to_ref);
+  r["d2_psnr_ref_to_test"] = number(points.d2_psnr_ref_to_test);
+  r["d2_psnr_test_to_ref"] = number(points.d2_psnr_test_to_ref);
   r["hausdorff_dbb"] = number(points.hausdorff / d_bb);
   r["y_psnr"] = number(points.y_psnr);
   r["yuv_psnr"] = number(points.yuv_psnr);
@@ -891,7 +895,8 @@ surfelwave.Error (corrupt_stream, truncated, newer_version, ...). Cost: O(grid v
         R"(error(reference, test, *, peak=None, own_normals=False, per_point=False, threads=None) -> dict
 
 The error of `test` (e.g. decoded surfels) against `reference`, as `surfelwave error --json`:
-e_rms_dbb (the paper's MLS surface error, d_bb units), d1_psnr, d2_psnr (pc_error, dB, peak = the
+e_rms_dbb (the paper's MLS surface error, d_bb units), d1_psnr, d2_psnr (pc_error, dB, symmetric; d1_psnr_ref_to_test, d1_psnr_test_to_ref, d2_psnr_ref_to_test,
+d2_psnr_test_to_ref each way; peak = the
 reference's box diagonal unless given, input units), hausdorff_dbb, y_psnr and yuv_psnr (dB, the
 symmetric values) and y_psnr_ref_to_test, y_psnr_test_to_ref, yuv_psnr_ref_to_test, yuv_psnr_test_to_ref
 (each way; all None unless both have colours), peak, d2_normals, d_bb, mls_ref_to_test and mls_test_to_ref

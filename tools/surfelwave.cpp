@@ -779,6 +779,10 @@ int runError(const ErrorArgs& a) {
     j.add("e_rms_dbb", mls.e_rms)
         .add("d1_psnr", points.d1_psnr)
         .add("d2_psnr", points.d2_psnr)
+        .add("d1_psnr_ref_to_test", points.d1_psnr_ref_to_test)
+        .add("d1_psnr_test_to_ref", points.d1_psnr_test_to_ref)
+        .add("d2_psnr_ref_to_test", points.d2_psnr_ref_to_test)
+        .add("d2_psnr_test_to_ref", points.d2_psnr_test_to_ref)
         .add("hausdorff_dbb", points.hausdorff / d_bb)
         .add("y_psnr", points.y_psnr)
         .add("yuv_psnr", points.yuv_psnr)
@@ -800,10 +804,12 @@ int runError(const ErrorArgs& a) {
   std::fprintf(stderr, "  E_RMS (MLS)   %.6g d_bb  (%.2f dB; ref->test %.6g, test->ref %.6g; d_bb %.6g%s)\n", mls.e_rms,
                mls.psnr, mls.ref_to_test, mls.test_to_ref, d_bb,
                mls.d_bb_from_reference ? ", boxes disjoint: reference's diagonal" : ", boxes' intersection");
-  std::fprintf(stderr, "  D1 PSNR       %.2f dB  (peak %.6g, 10 log10(3 p^2 / MSE), MSE %.6g)\n", points.d1_psnr,
-               points.peak, std::max(points.ref_to_test.d1_mse, points.test_to_ref.d1_mse));
-  std::fprintf(stderr, "  D2 PSNR       %.2f dB  (peak %.6g, MSE %.6g; %s)\n", points.d2_psnr, points.peak,
-               std::max(points.ref_to_test.d2_mse, points.test_to_ref.d2_mse),
+  std::fprintf(stderr, "  D1 PSNR       %.2f dB  (peak %.6g, 10 log10(3 p^2 / MSE), MSE %.6g; ref->test %.2f, test->ref %.2f)\n",
+               points.d1_psnr, points.peak, std::max(points.ref_to_test.d1_mse, points.test_to_ref.d1_mse),
+               points.d1_psnr_ref_to_test, points.d1_psnr_test_to_ref);
+  std::fprintf(stderr, "  D2 PSNR       %.2f dB  (peak %.6g, MSE %.6g; ref->test %.2f, test->ref %.2f; %s)\n", points.d2_psnr,
+               points.peak, std::max(points.ref_to_test.d2_mse, points.test_to_ref.d2_mse), points.d2_psnr_ref_to_test,
+               points.d2_psnr_test_to_ref,
                a.own_normals ? "the test's own normals" : "the reference's normals, transferred as pc_error does");
   std::fprintf(stderr, "  Hausdorff     %.6g  (%.6g d_bb)\n", points.hausdorff, points.hausdorff / d_bb);
   if (points.has_color) {

@@ -55,6 +55,8 @@ struct PointMetrics {
   DirectedPointMetrics ref_to_test, test_to_ref;
   double d1_psnr = 0.0;    // 10·log10(3p² / max(D1 MSE both ways)), dB, at most kPsnrCap
   double d2_psnr = 0.0;    // same with the D2 MSEs
+  double d1_psnr_ref_to_test = 0.0, d1_psnr_test_to_ref = 0.0;  // from one direction's MSE (pc_error's
+  double d2_psnr_ref_to_test = 0.0, d2_psnr_test_to_ref = 0.0;  // mse1 and mse2; the symmetric is the smaller)
   double hausdorff = 0.0;  // sqrt(max of hausdorff2 both ways), input units
   double y_psnr = 0.0;     // 10·log10(1 / max(Y MSE both ways)), dB, at most kPsnrCap; NaN unless both have colour
   double yuv_psnr = 0.0;   // (6·PSNR_Y + PSNR_U + PSNR_V) / 8, each from its symmetric (max) MSE; NaN likewise

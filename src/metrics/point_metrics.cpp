@@ -182,6 +182,10 @@ Result<PointMetrics> pointMetrics(const SurfelSet& reference, const SurfelSet& t
   const DirectedPointMetrics &a = m.ref_to_test, &b = m.test_to_ref;
   m.d1_psnr = geometryPsnr(std::max(a.d1_mse, b.d1_mse), m.peak);
   m.d2_psnr = geometryPsnr(std::max(a.d2_mse, b.d2_mse), m.peak);
+  m.d1_psnr_ref_to_test = geometryPsnr(a.d1_mse, m.peak);
+  m.d1_psnr_test_to_ref = geometryPsnr(b.d1_mse, m.peak);
+  m.d2_psnr_ref_to_test = geometryPsnr(a.d2_mse, m.peak);
+  m.d2_psnr_test_to_ref = geometryPsnr(b.d2_mse, m.peak);
   m.hausdorff = std::sqrt(std::max(a.hausdorff2, b.hausdorff2));
   m.has_color = reference.hasColors() && test.hasColors();
   auto yuv = [](double y, double u, double v) { return (6.0 * colourPsnr(y) + colourPsnr(u) + colourPsnr(v)) / 8.0; };

@@ -70,6 +70,13 @@ TEST(PointMetrics, TinyExampleMatchesTheHandComputedMseAndPsnr) {
   EXPECT_EQ(m->peak, 2.0);
   EXPECT_NEAR(m->d1_psnr, 15.706515, 1e-6);  // 10·log10(3·2² / 0.3225)
   EXPECT_NEAR(m->d2_psnr, 21.583625, 1e-6);  // 10·log10(3·2² / (0.25/3)) = 10·log10(144)
+  // Each direction alone: 10·log10(12 / MSE); the symmetric value is the smaller.
+  EXPECT_NEAR(m->d1_psnr_ref_to_test, 10.0 * std::log10(12.0 / (0.29 / 3.0)), 1e-12);  // 20.939045
+  EXPECT_NEAR(m->d1_psnr_test_to_ref, 10.0 * std::log10(12.0 / (1.29 / 4.0)), 1e-12);  // 15.706515
+  EXPECT_NEAR(m->d2_psnr_ref_to_test, 10.0 * std::log10(144.0), 1e-12);
+  EXPECT_NEAR(m->d2_psnr_test_to_ref, 10.0 * std::log10(192.0), 1e-12);
+  EXPECT_DOUBLE_EQ(m->d1_psnr, m->d1_psnr_test_to_ref);
+  EXPECT_DOUBLE_EQ(m->d2_psnr, m->d2_psnr_ref_to_test);
   EXPECT_NEAR(m->hausdorff, 1.0, 1e-15);
   EXPECT_FALSE(m->has_color);
   EXPECT_TRUE(std::isnan(m->y_psnr));
