@@ -930,7 +930,7 @@ struct MinimizeResult {
 
 struct Minimizer {
   const SurfelGraph* graph = nullptr;
-  int cg_iterations = getenv("SW_CG") ? atoi(getenv("SW_CG")) : 50;
+  int cg_iterations = 50;
 
   // Minimises the objective over its free points of x, at most max_iterations Newton steps;
   // stops early when `done` says so (checked after each accepted step) or when the energy has
@@ -1549,7 +1549,7 @@ Result<SpherePoints> foldFreeMap(const SurfelSet& surfels, const SurfelGraph& gr
     }
     FoldFreeReport coarse_report;
     FoldFreeOptions coarse_options = options;
-    coarse_options.relax_stop = std::min(options.relax_stop, getenv("SW_CSTOP") ? atof(getenv("SW_CSTOP")) : kStrictStop);
+    coarse_options.relax_stop = std::min(options.relax_stop, kStrictStop);
     coarse_options.progress = nullptr;
     announce("relaxing a subset of", chosen.size(), 0.0);
     Result<SpherePoints> coarse_map =
