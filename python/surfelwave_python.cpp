@@ -541,7 +541,7 @@ py::tuple pyDecompress(py::buffer data, std::optional<std::size_t> max_bytes, st
   r["planes_completed"] = report.planes_completed;
   r["trimmed_vertices"] = report.trimmed_vertices;
   r["hole_mask_level"] = report.hole_mask_level;
-  r["hole_mask_refined"] = report.hole_mask_refined;
+  r["hole_mask_deferred"] = report.hole_mask_deferred;
   r["outlier_vertices"] = report.outlier_vertices;
   r["snapped_vertices"] = report.snapped_vertices;
   r["stages"] = stagesDict(report.stages);
@@ -887,7 +887,7 @@ coded, and "faces", the grid triangles among them (outward). level: the output g
 coded one the surface is refined by butterfly subdivision. keep_outliers: keep the vertices the file's
 outlier mask drops (decoded vertices far off the input). The report has the keys of
 `decompress --json` (surfels_out, surfels_in, coded_level, level, bytes_read, truncated, masks_cut,
-complete, planes_completed, trimmed_vertices, hole_mask_level, hole_mask_refined, outlier_vertices, snapped_vertices, stages, ms). Memory-safe on any bytes: a damaged stream raises
+complete, planes_completed, trimmed_vertices, hole_mask_level, hole_mask_deferred, outlier_vertices, snapped_vertices, stages, ms). Memory-safe on any bytes: a damaged stream raises
 surfelwave.Error (corrupt_stream, truncated, newer_version, ...). Cost: O(grid vertices).)");
 
   m.def("error", &pyError, "reference"_a, "test"_a, py::kw_only(), "peak"_a = py::none(), "own_normals"_a = false,

@@ -337,6 +337,8 @@ Eigen::MatrixXd synthesise(Eigen::MatrixXd coded, int coded_level, int level, bo
 // them only where they are at most a fifth of it, and a shorter one, which would gain less from
 // them than they cost, decodes without them.
 constexpr std::size_t kDeferral = 4;
+// A hole mask at the stream's start holds at most 1/kFrontMaskShare of the budget (encodeOnGrid).
+constexpr std::size_t kFrontMaskShare = 256;
 
 // A mask block, at the start of the stream or deferred (FORMAT.md §3.1, §3.5): its size (LEB128),
 // its level (bit 7: the neighbour model), its flags; decompress reads it back with readMask.
@@ -461,20 +463,26 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
       if (std::find(trimmed.begin(), trimmed.end(), 1) == trimmed.end()) continue;
       const CodedMask mask = encodeTrimMaskCheaper(trimmed, *grid, mask_level);
       if (limit > 0 && mask.bytes.size() * std::size_t(share) > budget) continue;
-      // A finer mask than J − 2's is deferred behind J − 2's (version 1.7), so that a prefix too
-      // short for it trims with the coarse one, as a file of that size would, instead of spending
-      // its coefficient bytes on a mask sized for the whole file.
+      // The mask at the stream's start costs every prefix, so it holds at most 1/256 of the
+      // budget (J − 2's share, 1/16, of a prefix a sixteenth of the file). A finer mask than
+      // J − 2's, or one that does not fit there, is deferred (version 1.7): behind J − 2's where
+      // that one is cheaper and fits, else alone. A prefix too short for it then trims with the
+      // coarse mask, or not at all, as a file of its size would, instead of spending its
+      // coefficient bytes on a mask sized for the whole file.
+      auto fitsUpFront = [&](const CodedMask& m) { return limit == 0 || m.bytes.size() * kFrontMaskShare <= budget; };
       std::vector<uint8_t> coarse_trimmed;
       if (mask_level > coarsest && coarsest >= 0) coarse_trimmed = trimFlags(far, *grid, coarsest);
       const CodedMask coarse_mask = std::find(coarse_trimmed.begin(), coarse_trimmed.end(), 1) != coarse_trimmed.end()
                                         ? encodeTrimMaskCheaper(coarse_trimmed, *grid, coarsest)
                                         : CodedMask{};
-      if (!coarse_mask.bytes.empty() && coarse_mask.bytes.size() < mask.bytes.size()) {
-        appendMaskBlock(coarse_mask, coarsest, front_blocks);
-        appendMaskBlock(mask, mask_level, deferred_blocks);
-        header.flags |= kFlagRefinedTrimMask;
-      } else {
+      const bool coarse_first =
+          !coarse_mask.bytes.empty() && coarse_mask.bytes.size() < mask.bytes.size() && fitsUpFront(coarse_mask);
+      if (!coarse_first && fitsUpFront(mask)) {
         appendMaskBlock(mask, mask_level, front_blocks);
+      } else {
+        if (coarse_first) appendMaskBlock(coarse_mask, coarsest, front_blocks);
+        appendMaskBlock(mask, mask_level, deferred_blocks);
+        header.flags |= kFlagDeferredTrimMask;
       }
       kept = keptVertices(*grid, mask_level, trimmed);
       trimmed_regions = trimmed;
@@ -584,7 +592,7 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
     return Status(ErrorCode::kInvalidArgument, "compress: a budget of " + std::to_string(limit) +
                                                    " bytes does not hold the " + std::to_string(r.header_bytes) +
                                                    "-byte header and the streams' first bytes");
-  if (r.trim_mask_bytes > 0) header.flags |= kFlagTrimMask;
+  if (!front_blocks.empty()) header.flags |= kFlagTrimMask;
   if (r.snap_mask_bytes > 0) header.flags |= kFlagSnapMask;
   const CoefficientTree tree = buildCoefficientTree(*grid);
   // The file of header `h`: the hole mask, then `coefficient_stream` with the deferred masks after
@@ -1280,13 +1288,14 @@ Result<DecodedSurface> decompress(const uint8_t* data, std::size_t size, const D
   // The snap and outlier masks follow the hole mask (versions 1.3, 1.4) or, deferred (1.5), the
   // first P coefficient bytes; a prefix that ends before they do decodes those P bytes without them.
   std::vector<uint8_t> joined;  // deferred: the coefficient bytes on both sides of the masks
-  std::vector<uint8_t> refined_trimmed;  // the refined hole mask (1.7), which replaces the first
-  int refined_level = 0;
+  std::vector<uint8_t> deferred_trimmed;  // the deferred hole mask (1.7), which replaces the first
+  int deferred_level = 0;
   auto readLaterMasks = [&](const uint8_t*& at, std::size_t& left) -> Status {
-    if (header.flags & kFlagRefinedTrimMask) {
-      Result<std::vector<uint8_t>> mask = readMask(at, left, "refined hole mask", false, -1, "", refined_level, mask_level);
+    if (header.flags & kFlagDeferredTrimMask) {
+      Result<std::vector<uint8_t>> mask = readMask(at, left, "deferred hole mask", false, -1, "", deferred_level,
+                                                   (header.flags & kFlagTrimMask) ? mask_level : -1);
       if (!mask.ok()) return mask.status();
-      refined_trimmed = std::move(*mask);
+      deferred_trimmed = std::move(*mask);
     }
     if (header.flags & kFlagSnapMask) {
       // (The encoder's geometry-only trial files carry a snap mask too.)
@@ -1320,10 +1329,10 @@ Result<DecodedSurface> decompress(const uint8_t* data, std::size_t size, const D
       outliers.clear();
       stream_size = std::min(p, stream_size);
     } else {
-      if (!refined_trimmed.empty()) {
-        trimmed = std::move(refined_trimmed);
-        mask_level = refined_level;
-        r.hole_mask_refined = true;
+      if (!deferred_trimmed.empty()) {
+        trimmed = std::move(deferred_trimmed);
+        mask_level = deferred_level;
+        r.hole_mask_deferred = true;
       }
       joined.assign(stream, stream + p);
       joined.insert(joined.end(), at, at + left);

@@ -150,7 +150,7 @@ int runInfoStream(const std::string& path, bool json) {
         .add("color_stream_bytes", r.color_stream_bytes)
         .add("trimmed_vertices", r.trimmed_vertices)
         .add("hole_mask_level", r.hole_mask_level)
-        .add("hole_mask_refined", r.hole_mask_refined)
+        .add("hole_mask_deferred", r.hole_mask_deferred)
         .add("snapped_vertices", r.snapped_vertices)
         .add("outlier_vertices", r.outlier_vertices)
         .add("truncated", r.truncated)
@@ -173,7 +173,7 @@ int runInfoStream(const std::string& path, bool json) {
   std::string hole_mask;
   if (r.hole_mask_level >= 0)
     hole_mask = " (hole mask on level " + std::to_string(r.hole_mask_level) +
-                (r.hole_mask_refined ? ", the deferred one that refines the first" : "") + ")";
+                (r.hole_mask_deferred ? ", deferred" : "") + ")";
   std::printf("masks           %zu vertices trimmed%s, %zu snapped, %zu outliers dropped\n", r.trimmed_vertices,
               hole_mask.c_str(), r.snapped_vertices, r.outlier_vertices);
   if (r.truncated)
@@ -709,7 +709,7 @@ int runDecompress(const DecompressArgs& a, const OutputOptions& output) {
         .add("planes_completed", report.planes_completed)
         .add("trimmed_vertices", report.trimmed_vertices)
         .add("hole_mask_level", report.hole_mask_level)
-        .add("hole_mask_refined", report.hole_mask_refined)
+        .add("hole_mask_deferred", report.hole_mask_deferred)
         .add("outlier_vertices", report.outlier_vertices)
         .add("snapped_vertices", report.snapped_vertices)
         .add("stages", stagesJson(report.stages))

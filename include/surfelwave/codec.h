@@ -118,8 +118,8 @@ struct CompressReport {
   double area_spread_before = 0.0;     // log10 of the p90 / p10 of surface area per sphere area,
   double area_spread_after = 0.0;      // before and after the warp
   std::size_t trimmed_vertices = 0;   // grid vertices the decoder drops (holes of the input)
-  std::size_t trim_mask_bytes = 0;    // their mask, at the start of the stream (with a coarse one
-                                      // there and this one deferred, both: FORMAT.md §3.1)
+  std::size_t trim_mask_bytes = 0;    // their mask's bytes: at the stream's start, deferred, or a
+                                      // coarse one at the start and this one deferred (FORMAT.md §3.1)
   std::size_t snapped_vertices = 0;   // colour-grid vertices above the grid level that the decoder's
   std::size_t snap_mask_bytes = 0;    // refinement snaps onto an edge end (FORMAT.md §3.3), their mask
   std::size_t outlier_vertices = 0;   // decoded vertices far off the input that the decoder drops
@@ -177,7 +177,7 @@ struct DecompressReport {
   std::size_t color_stream_bytes = 0;
   std::size_t trimmed_vertices = 0;  // grid vertices dropped by the hole mask
   int hole_mask_level = -1;          // the level of the hole mask applied (−1: none)
-  bool hole_mask_refined = false;    // it is the deferred refined mask (FORMAT.md §3.1), not the first
+  bool hole_mask_deferred = false;   // it is the deferred one (FORMAT.md §3.1), not one at the stream's start
   std::size_t outlier_vertices = 0;  // and by the outlier mask (not counting those the hole mask drops)
   std::size_t snapped_vertices = 0;  // refined vertices the snap mask puts on an edge end
   std::vector<StageTime> stages;

@@ -69,7 +69,7 @@ std::vector<uint8_t> writeContainer(ContainerHeader header, const uint8_t* strea
   const bool split = (header.flags & kFlagSplitColor) != 0;
   const std::size_t header_size = containerHeaderSize(c, split);
   // A file is written as the oldest minor version that has its flags.
-  header.minor = std::min<uint8_t>(header.minor, (header.flags & kFlagRefinedTrimMask) ? 7
+  header.minor = std::min<uint8_t>(header.minor, (header.flags & kFlagDeferredTrimMask) ? 7
                                                  : (header.flags & (kFlagTrimMask | kFlagSnapMask | kFlagOutlierMask)) ? 6
                                                  : (header.flags & kFlagDeferredMasks) ? 5
                                                  : (header.flags & kFlagOutlierMask) ? 4
@@ -139,14 +139,14 @@ Result<ContainerView> readContainer(const uint8_t* data, std::size_t size, const
   if ((h.layout & ~(kLayoutGeometry | kLayoutColor)) != 0 || h.layout == 0)
     return corrupt(name, 14, "unknown channel layout " + std::to_string(h.layout));
   if ((h.flags & ~(kFlagTrimMask | kFlagLocalFrames | kFlagSplitColor | kFlagSnapMask | kFlagOutlierMask | kFlagDeferredMasks |
-                   kFlagRefinedTrimMask)) != 0)
+                   kFlagDeferredTrimMask)) != 0)
     return corrupt(name, 15, "unknown header flags " + std::to_string(h.flags));
   if (channels != h.channels())
     return corrupt(name, 13, std::to_string(channels) + " channels do not match the layout");
-  if ((h.flags & kFlagDeferredMasks) && !(h.flags & (kFlagSnapMask | kFlagOutlierMask | kFlagRefinedTrimMask)))
-    return corrupt(name, 15, "deferred masks without a refined hole, snap or outlier mask");
-  if ((h.flags & kFlagRefinedTrimMask) && (h.flags & (kFlagTrimMask | kFlagDeferredMasks)) != (kFlagTrimMask | kFlagDeferredMasks))
-    return corrupt(name, 15, "a refined hole mask without a hole mask to refine or without deferred masks");
+  if ((h.flags & kFlagDeferredMasks) && !(h.flags & (kFlagSnapMask | kFlagOutlierMask | kFlagDeferredTrimMask)))
+    return corrupt(name, 15, "deferred masks without a hole, snap or outlier mask to defer");
+  if ((h.flags & kFlagDeferredTrimMask) && !(h.flags & kFlagDeferredMasks))
+    return corrupt(name, 15, "a deferred hole mask without deferred masks");
   const bool split = (h.flags & kFlagSplitColor) != 0;
   if (split && h.layout != (kLayoutGeometry | kLayoutColor))
     return corrupt(name, 15, "split colour streams without both geometry and colour channels");

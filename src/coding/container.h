@@ -29,8 +29,9 @@ enum ChannelLayout : uint8_t { kLayoutGeometry = 1, kLayoutColor = 2 };
 // kFlagDeferredMasks (1.5): the snap and outlier masks follow the first P coefficient bytes
 // instead (§3.5), so that a shorter prefix decodes without them. Version 1.6 (no new flag): a mask's
 // flags may be modelled with their same-level neighbours too, per bit 7 of its level byte (§3.1).
-// kFlagRefinedTrimMask (1.7): the deferred blocks start with a finer hole mask that replaces the
-// one at the stream's start, so that a prefix before them trims with the coarse one (§3.1, §3.5).
+// kFlagDeferredTrimMask (1.7): the deferred blocks start with a hole mask, which replaces the one
+// at the stream's start if there is one, so that a prefix before them trims with the coarse mask
+// or not at all (§3.1, §3.5).
 enum ContainerFlags : uint8_t {
   kFlagTrimMask = 1,
   kFlagLocalFrames = 2,
@@ -38,7 +39,7 @@ enum ContainerFlags : uint8_t {
   kFlagSnapMask = 8,
   kFlagOutlierMask = 16,
   kFlagDeferredMasks = 32,
-  kFlagRefinedTrimMask = 64
+  kFlagDeferredTrimMask = 64
 };
 
 struct ContainerHeader {

@@ -302,9 +302,9 @@ TEST(Codec, AFineHoleMaskIsDeferredBehindACoarseOne) {
   CompressReport report;
   Result<std::vector<uint8_t>> file = compress(open, options, &report);
   ASSERT_TRUE(file.ok()) << file.status().toString();
-  constexpr uint8_t kRefinedFlag = 64, kDeferredFlag = 32;  // docs/FORMAT.md: header byte 15
-  ASSERT_EQ((*file)[15] & (kFlagTrimMaskForTests | kDeferredFlag | kRefinedFlag),
-            kFlagTrimMaskForTests | kDeferredFlag | kRefinedFlag);
+  constexpr uint8_t kDeferredTrimFlag = 64, kDeferredFlag = 32;  // docs/FORMAT.md: header byte 15
+  ASSERT_EQ((*file)[15] & (kFlagTrimMaskForTests | kDeferredFlag | kDeferredTrimFlag),
+            kFlagTrimMaskForTests | kDeferredFlag | kDeferredTrimFlag);
   EXPECT_EQ((*file)[5], 7);
   const std::size_t vertices = Icosphere::vertexCount(report.level);
   const std::size_t header = 78;
@@ -326,7 +326,7 @@ TEST(Codec, AFineHoleMaskIsDeferredBehindACoarseOne) {
   ASSERT_TRUE(whole.ok()) << whole.status().toString();
   EXPECT_FALSE(whole_report.masks_cut);
   EXPECT_EQ(whole_report.hole_mask_level, report.level);
-  EXPECT_TRUE(whole_report.hole_mask_refined);
+  EXPECT_TRUE(whole_report.hole_mask_deferred);
   EXPECT_EQ(whole_report.trimmed_vertices, report.trimmed_vertices);
   EXPECT_EQ(whole->surfels.size() + report.trimmed_vertices, vertices);
   DecompressOptions prefix_options;
@@ -335,7 +335,7 @@ TEST(Codec, AFineHoleMaskIsDeferredBehindACoarseOne) {
   ASSERT_TRUE(prefix.ok()) << prefix.status().toString();
   EXPECT_TRUE(prefix_report.masks_cut);
   EXPECT_EQ(prefix_report.hole_mask_level, report.level - 2);
-  EXPECT_FALSE(prefix_report.hole_mask_refined);
+  EXPECT_FALSE(prefix_report.hole_mask_deferred);
   EXPECT_GT(prefix_report.trimmed_vertices, 0u);
   EXPECT_NE(prefix_report.trimmed_vertices, report.trimmed_vertices);
   EXPECT_EQ(prefix->surfels.size() + prefix_report.trimmed_vertices, vertices);
@@ -348,6 +348,39 @@ TEST(Codec, AFineHoleMaskIsDeferredBehindACoarseOne) {
   Result<DecodedSurface> refused = decompress(corrupt.data(), corrupt.size() - 1, whole_options);  // cut: no CRC check
   ASSERT_FALSE(refused.ok());
   EXPECT_NE(refused.status().message().find("not finer than the hole mask's"), std::string::npos) << refused.status().message();
+}
+
+// A hole mask dearer than 1/256 of the budget is deferred alone: a prefix before it trims nothing.
+TEST(Codec, AHoleMaskTooDearForTheStreamsStartIsDeferredAlone) {
+  const SurfelSet open = openBlob();
+  CompressOptions options;
+  options.bytes = 400;  // a 2-byte mask (4 with its size and level) against 1/256 of 322 bytes
+  options.level_offset = 0;
+  options.drop_outliers = false;
+  CompressReport report;
+  Result<std::vector<uint8_t>> file = compress(open, options, &report);
+  ASSERT_TRUE(file.ok()) << file.status().toString();
+  ASSERT_GT((report.trim_mask_bytes - 2) * 256, options.bytes - 78);
+  constexpr uint8_t kDeferredTrimFlag = 64, kDeferredFlag = 32;
+  EXPECT_EQ((*file)[15] & (kFlagTrimMaskForTests | kDeferredFlag | kDeferredTrimFlag), kDeferredFlag | kDeferredTrimFlag);
+  uint32_t p = 0;
+  std::memcpy(&p, file->data() + 78, 4);  // the stream starts with P: no mask before it
+  ASSERT_GT(p, 8u);
+  DecompressOptions whole_options, prefix_options;
+  prefix_options.max_bytes = 78 + 4 + p / 2;
+  DecompressReport whole_report, prefix_report;
+  Result<DecodedSurface> whole = decompress(file->data(), file->size(), whole_options, &whole_report);
+  Result<DecodedSurface> prefix = decompress(file->data(), file->size(), prefix_options, &prefix_report);
+  ASSERT_TRUE(whole.ok() && prefix.ok());
+  EXPECT_GE(whole_report.hole_mask_level, report.level - 2);
+  EXPECT_LE(whole_report.hole_mask_level, report.level);
+  EXPECT_TRUE(whole_report.hole_mask_deferred);
+  EXPECT_EQ(whole_report.trimmed_vertices, report.trimmed_vertices);
+  EXPECT_GT(report.trimmed_vertices, 0u);
+  EXPECT_TRUE(prefix_report.masks_cut);
+  EXPECT_EQ(prefix_report.hole_mask_level, -1);
+  EXPECT_EQ(prefix_report.trimmed_vertices, 0u);
+  EXPECT_EQ(prefix->surfels.size(), Icosphere::vertexCount(report.level));
 }
 
 // E_RMS² · D2 MSE of the decoded file: what the automatic level minimises.

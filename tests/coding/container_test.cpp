@@ -190,27 +190,32 @@ TEST(Container, DeferredMasksAreVersion1_6AndNeedAMask) {
   Result<ContainerView> refused = readContainer(alone.data(), alone.size(), "f.sfw");
   ASSERT_FALSE(refused.ok());
   EXPECT_EQ(refused.status().code(), ErrorCode::kCorruptStream);
-  EXPECT_NE(refused.status().message().find("deferred masks without a refined hole, snap or outlier mask"), std::string::npos)
+  EXPECT_NE(refused.status().message().find("deferred masks without a hole, snap or outlier mask to defer"), std::string::npos)
       << refused.status().message();
 }
 
-TEST(Container, ARefinedHoleMaskIsVersion1_7AndNeedsAHoleMaskAndDeferral) {
+TEST(Container, ADeferredHoleMaskIsVersion1_7AndNeedsDeferral) {
   const std::vector<uint8_t> stream = someStream();
   ContainerHeader h = sixChannelHeader();
-  h.flags = kFlagTrimMask | kFlagDeferredMasks | kFlagRefinedTrimMask;
-  const std::vector<uint8_t> file = writeContainer(h, stream.data(), stream.size());
-  EXPECT_EQ(file[5], 7);
-  Result<ContainerView> view = readContainer(file.data(), file.size());
-  ASSERT_TRUE(view.ok()) << view.status().toString();
-  EXPECT_EQ(view->header.flags, kFlagTrimMask | kFlagDeferredMasks | kFlagRefinedTrimMask);
-  for (const uint8_t flags : {uint8_t(kFlagDeferredMasks | kFlagRefinedTrimMask), uint8_t(kFlagTrimMask | kFlagRefinedTrimMask),
-                              uint8_t(kFlagTrimMask | kFlagSnapMask | kFlagRefinedTrimMask)}) {
+  // With a hole mask at the stream's start (which it replaces) or alone.
+  for (const uint8_t flags : {uint8_t(kFlagTrimMask | kFlagDeferredMasks | kFlagDeferredTrimMask),
+                              uint8_t(kFlagDeferredMasks | kFlagDeferredTrimMask)}) {
+    h.flags = flags;
+    const std::vector<uint8_t> file = writeContainer(h, stream.data(), stream.size());
+    EXPECT_EQ(file[5], 7);
+    Result<ContainerView> view = readContainer(file.data(), file.size());
+    ASSERT_TRUE(view.ok()) << view.status().toString();
+    EXPECT_EQ(view->header.flags, flags);
+  }
+  for (const uint8_t flags : {uint8_t(kFlagDeferredTrimMask), uint8_t(kFlagTrimMask | kFlagDeferredTrimMask),
+                              uint8_t(kFlagTrimMask | kFlagSnapMask | kFlagDeferredTrimMask)}) {
     h.flags = flags;
     const std::vector<uint8_t> bad = writeContainer(h, stream.data(), stream.size());
     Result<ContainerView> refused = readContainer(bad.data(), bad.size(), "f.sfw");
     ASSERT_FALSE(refused.ok()) << "flags " << int(flags);
     EXPECT_EQ(refused.status().code(), ErrorCode::kCorruptStream);
-    EXPECT_NE(refused.status().message().find("a refined hole mask without"), std::string::npos) << refused.status().message();
+    EXPECT_NE(refused.status().message().find("a deferred hole mask without deferred masks"), std::string::npos)
+        << refused.status().message();
   }
 }
 
