@@ -1004,17 +1004,23 @@ Result<LevelChoice> chooseLevel(Prepared& prepared, const CompressOptions& optio
     }
     return Status();
   };
-  if (Status s = trial(base); !s.ok()) return s;
-  if (!prepared.unwarped.empty()) {
-    // The area warp against the map as it is, on the J grid; the rest of the search keeps the winner.
-    const double warped_score = best_score;
+  // Codes `level` with the other map (warped or as it is) and keeps that map where it scores better.
+  auto tryOtherMap = [&](int level) -> Status {
+    const double kept_score = best_score;
+    const bool kept_warp = r.area_warp_used;
     std::swap(prepared.map.sphere, prepared.unwarped);
-    r.area_warp_used = false;
-    if (Status s = trial(base); !s.ok()) return s;
-    if (!(best_score < warped_score)) {
+    r.area_warp_used = !kept_warp;
+    if (Status s = trial(level); !s.ok()) return s;
+    if (!(best_score < kept_score)) {
       std::swap(prepared.map.sphere, prepared.unwarped);
-      r.area_warp_used = true;
+      r.area_warp_used = kept_warp;
     }
+    return Status();
+  };
+  if (Status s = trial(base); !s.ok()) return s;
+  // The area warp against the map as it is, on the J grid; the rest of the search keeps the winner.
+  if (!prepared.unwarped.empty()) {
+    if (Status s = tryOtherMap(base); !s.ok()) return s;
   }
   if (base > 1) {
     if (Status s = trial(base - 1); !s.ok()) return s;
@@ -1027,15 +1033,7 @@ Result<LevelChoice> chooseLevel(Prepared& prepared, const CompressOptions& optio
   if (!prepared.unwarped.empty() && best.level < base) {
     // The warp was judged on the J grid: on the coarser level that won, the other map may be the
     // better. (Not on J + 1, whose trial is the dearest: 3 s of the bunny's search.)
-    const double kept_score = best_score;
-    const bool kept_warp = r.area_warp_used;
-    std::swap(prepared.map.sphere, prepared.unwarped);
-    r.area_warp_used = !kept_warp;
-    if (Status s = trial(best.level); !s.ok()) return s;
-    if (!(best_score < kept_score)) {
-      std::swap(prepared.map.sphere, prepared.unwarped);
-      r.area_warp_used = kept_warp;
-    }
+    if (Status s = tryOtherMap(best.level); !s.ok()) return s;
   }
   return best;
 }
@@ -1243,7 +1241,8 @@ Result<DecodedSurface> decompress(const uint8_t* data, std::size_t size, const D
   std::size_t stream_size = view->stream_available;
   // A mask at `stream`: its size (LEB128), its level, its flags; `stream` and `stream_size` then
   // describe the bytes after it. `required` ≥ 0: the only level the mask may have,
-  // `required_name` says which.
+  // `required_name` says which; `above` ≥ 0: the level must be finer than it (a deferred hole
+  // mask against the first).
   auto readMask = [&](const uint8_t*& stream, std::size_t& stream_size, const char* what, bool finer, int required,
                       const char* required_name, int& mask_level, int above = -1) -> Result<std::vector<uint8_t>> {
     std::size_t mask_size = 0, used = 0;

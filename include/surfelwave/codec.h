@@ -169,8 +169,8 @@ struct DecompressReport {
   std::size_t surfels_in = 0;       // of the original input, as the header says
   std::size_t bytes_read = 0;       // of the file, header included
   bool truncated = false;           // the stream was cut: a coarser surface, the checksum not verified
-  bool masks_cut = false;           // cut before its deferred masks end: decoded without them (and with
-                                    // the first hole mask where a refined one was deferred)
+  bool masks_cut = false;           // cut before its deferred masks end: decoded without them (with the
+                                    // hole mask at the stream's start, if any, where one was deferred)
   bool complete = false;            // every coded bit-plane was decoded
   int planes_completed = 0;
   std::size_t geometry_stream_bytes = 0;  // with split colour: bytes of each stream decoded
