@@ -1,7 +1,9 @@
 // Spherical mapping: the paper's Tables 3 (dense, n = 10, 50, 100) and 4 (baseline, n = 1000,
 // 2000, 5000) on the shared genus-0 models, with times and folded fractions before and after
 // fold removal; then the speed on surfelized inputs of 134k and 1.28M surfels.
-// Run: build/bench/mapping_bench [--quick]   (--quick: dense only, no large inputs)
+// Run: build/bench/mapping_bench [--quick] [--refit-scale]
+//   --quick: dense only, no large inputs; --refit-scale: the dense maps with
+//   FoldFreeOptions::refit_scale (`map --refit-scale`), method "dense, refit".
 #include <sys/resource.h>
 
 #include <cstdio>
@@ -25,10 +27,13 @@ double peakRssMb() {
   return usage.ru_maxrss / 1024.0;
 }
 
+bool refit_scale = false;
+
 void row(const std::string& model, const sw::SurfelSet& s, std::size_t n, bool baseline) {
   sw::MappingOptions options;
   options.references = n;
   options.baseline = baseline;
+  options.fold_free.refit_scale = refit_scale && !baseline;
   sw::MappingReport report;
   sw::Result<sw::SphereMap> map = sw::mapToSphere(s, options, &report);
   if (!map.ok()) {
@@ -36,7 +41,7 @@ void row(const std::string& model, const sw::SurfelSet& s, std::size_t n, bool b
     return;
   }
   std::printf("| %s | %zu | %zu | %s | %.4f | %.4f %% | %.4f %% | %.3f | %.0f | %.0f |\n", model.c_str(), s.size(), n,
-              baseline ? "baseline" : "dense", report.mapping_error_rms, 100.0 * report.fold_free.folded_before,
+              baseline ? "baseline" : refit_scale ? "dense, refit" : "dense", report.mapping_error_rms, 100.0 * report.fold_free.folded_before,
               100.0 * report.folded_fraction, map->scale, report.ms, peakRssMb());
   std::fflush(stdout);
 }
@@ -44,7 +49,17 @@ void row(const std::string& model, const sw::SurfelSet& s, std::size_t n, bool b
 }  // namespace
 
 int main(int argc, char** argv) {
-  const bool quick = argc > 1 && std::strcmp(argv[1], "--quick") == 0;
+  bool quick = false;
+  for (int i = 1; i < argc; ++i) {
+    if (std::strcmp(argv[i], "--quick") == 0) {
+      quick = true;
+    } else if (std::strcmp(argv[i], "--refit-scale") == 0) {
+      refit_scale = true;
+    } else {
+      std::fprintf(stderr, "usage: %s [--quick] [--refit-scale]\n", argv[0]);
+      return 2;
+    }
+  }
   std::printf("## Tables 3 and 4: mapping error (eq. 3, RMS over surfels; ALGORITHMS.md §4.3a), folds, time\n\n");
   std::printf("| model | surfels | n | method | E_map RMS | folded before repair | folded after | scale | ms | peak RSS MB |\n");
   std::printf("|---|---|---|---|---|---|---|---|---|---|\n");

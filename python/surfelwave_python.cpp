@@ -663,7 +663,7 @@ py::tuple pyGeodesicPath(py::object surfels, int64_t source, int64_t target, boo
 }
 
 py::tuple pyMapToSphere(py::object surfels, std::size_t refs, bool baseline, bool keep_folds, const std::string& scale,
-                        double barrier_weight, std::optional<int> threads) {
+                        double barrier_weight, bool refit_scale, std::optional<int> threads) {
   checkThreads(threads);
   const auto start = std::chrono::steady_clock::now();
   sw::SurfelSet s = surfelsFromDict(surfels);
@@ -674,6 +674,7 @@ py::tuple pyMapToSphere(py::object surfels, std::size_t refs, bool baseline, boo
   options.baseline = baseline;
   options.remove_folds = !keep_folds;
   options.fold_free.barrier_weight = barrier_weight;
+  options.fold_free.refit_scale = refit_scale;
   options.mds.scale = choice<sw::GeodesicScale>("scale", scale,
                                                 {{"fitted", sw::GeodesicScale::kFitted},
                                                  {"farthest-pair", sw::GeodesicScale::kFarthestPair},
@@ -925,8 +926,8 @@ its length. The graph path, straightened on the surface when refine=True. Option
 
   m.def("map_to_sphere", &pyMapToSphere, "surfels"_a, py::kw_only(), "refs"_a = 100, "baseline"_a = false,
         "keep_folds"_a = false, "scale"_a = "fitted", "barrier_weight"_a = sw::FoldFreeOptions{}.barrier_weight,
-        "threads"_a = py::none(),
-        R"(map_to_sphere(surfels, *, refs=100, baseline=False, keep_folds=False, scale="fitted", barrier_weight=0.01, threads=None) -> (ndarray, dict)
+        "refit_scale"_a = false, "threads"_a = py::none(),
+        R"(map_to_sphere(surfels, *, refs=100, baseline=False, keep_folds=False, scale="fitted", barrier_weight=0.01, refit_scale=False, threads=None) -> (ndarray, dict)
 
 Maps a genus-0 surfel set onto the unit sphere (dense spherical MDS of `refs` farthest-point references,
 then fold removal unless keep_folds): (N, 3) unit vectors, one per surfel, as `surfelwave map` writes in
@@ -934,7 +935,8 @@ u_x u_y u_z, and a report with the keys of `map --json` (refs, mapping_error_rms
 folded_before_repair, stress, fold_free_steps [{step, stress, ms, newton_steps}], scale, coverage,
 topology {genus, euler_characteristic, boundary_loops, triangulation_pieces, triangles, split_surfels, coverage},
 steps {step: ms}, ms) plus "mapping_error" (N,), eq. 3 per surfel.
-scale: "fitted", "farthest-pair" or "median". baseline: the paper's Table 4 baseline. Missing normals
+scale: "fitted", "farthest-pair" or "median"; refit_scale: as `map --refit-scale` (the report's scale is then
+the refitted one). baseline: the paper's Table 4 baseline. Missing normals
 and radii are estimated. Cost: refs Dijkstra runs and O(refs * N) per MDS sweep.)");
 
   m.def("render", &pyRender, "surfels"_a, "path"_a = py::none(), py::kw_only(), "view"_a = std::pair{30.0, 20.0},

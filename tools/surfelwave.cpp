@@ -402,7 +402,7 @@ int runGeodesic(const GeodesicArgs& a, const OutputOptions& output) {
 struct MapArgs {
   std::string in, out;
   std::size_t refs = 100;
-  bool baseline = false, keep_folds = false;
+  bool baseline = false, keep_folds = false, refit_scale = false;
   std::string scale = "fitted";
   double barrier_weight = sw::FoldFreeOptions{}.barrier_weight;
 };
@@ -452,6 +452,7 @@ int runMap(const MapArgs& a, const OutputOptions& output) {
   options.baseline = a.baseline;
   options.remove_folds = !a.keep_folds;
   options.fold_free.barrier_weight = a.barrier_weight;
+  options.fold_free.refit_scale = a.refit_scale;
   options.mds.scale = a.scale == "farthest-pair" ? sw::GeodesicScale::kFarthestPair
                       : a.scale == "median"      ? sw::GeodesicScale::kMedianEccentricity
                                                  : sw::GeodesicScale::kFitted;
@@ -1287,6 +1288,9 @@ int main(int argc, char** argv) {
                   "Fold removal: weight of the conformality barrier against the stress (larger: less anisotropic)")
       ->default_val(sw::FoldFreeOptions{}.barrier_weight)
       ->check(CLI::PositiveNumber);
+  map->add_flag("--refit-scale", map_args.refit_scale,
+                "Fold removal: refit the geodesic scale to the relaxed map and relax again (lower eq. 3 error; the "
+                "codec can do worse with it)");
   output.addTo(map);
 
   CompressArgs comp;

@@ -110,6 +110,13 @@ struct FoldFreeOptions {
   // A relaxation stops when its energy falls by less than this relative amount over ten Newton
   // steps (the multilevel subset's, which every finer step starts from, at most 1e-5).
   double relax_stop = 1e-4;
+  // The distance scale and the map minimise the relative stress jointly: after step 2 the
+  // scale is refitted to the map (closed form) and the map relaxed again, while the scale moves
+  // by more than 1 % (at most twice); a given map that is fold-free after the repair is relaxed
+  // as a whole too. Lowers eq. 3 where the first scale was off (max-planck 0.148 → 0.135, lion
+  // 0.208 → 0.185 at 100 references), but the codec does worse with such a map on max-planck
+  // (README, Spherical mapping), so it is off by default.
+  bool refit_scale = false;
   uint64_t seed = 1;
   // At the start of each long step ("relaxing a subset of K surfels", "untangling K surfels",
   // "relaxing K surfels"), with the fraction of the map's work done before it (typical shares).
@@ -118,6 +125,9 @@ struct FoldFreeOptions {
 struct FoldFreeReport {
   double folded_before = 0.0;
   double folded_after = 0.0;
+  // The distance scale of the map returned: refitted to it when the map was built (step 2 of
+  // foldFreeMap), the given one when a given map was only repaired.
+  double scale = 0.0;
   std::vector<StressStep> stress;
   double ms = 0.0;
 };

@@ -26,7 +26,9 @@
 //    Minimiser: inexact Gauss–Newton (block-Jacobi preconditioned CG on the GN Hessian: per point
 //    stress blocks plus Σ curv ∇q ∇qᵀ), per-point step halving while any q would fall below a
 //    quarter of its value (fraction to the boundary), Armijo backtracking, normalising
-//    retraction. No iterate folds.
+//    retraction. No iterate folds. With FoldFreeOptions::refit_scale the scale is refitted to the
+//    relaxed map (the closed-form minimiser of the reference rows' relative error) and the map
+//    relaxed again, and a given map that the repair leaves fold-free is relaxed as a whole.
 // 3. Repair (of a given `sphere`, or of the start): the folded surfels (q ≤ 0) are grown by a few
 //    graph rings; each connected region is refilled harmonically in the gnomonic chart of its
 //    boundary (Dirichlet data from the unfolded rest); references inside it are re-placed by
@@ -99,6 +101,10 @@ constexpr int kFineIterations = 10;            // Newton steps on all surfels af
 // from, stop when the energy falls by less than this over ten steps; other relaxations stop at
 // FoldFreeOptions::relax_stop.
 constexpr double kStrictStop = 1e-5;
+// The refits of the distance scale to a relaxed map (step 2): at most this many, while the
+// scale moves by more than this fraction.
+constexpr int kScaleRefits = 2;
+constexpr double kScaleRefitTolerance = 0.01;
 // Above this many surfels the full-set fallback of 4 is not tried: its sparse LDLT of the graph
 // Laplacian fills in beyond reach (1.28M surfels: over 7.5 GB and still factorising after 5 min).
 constexpr std::size_t kDirectHarmonicMax = 400000;
@@ -515,25 +521,9 @@ class Objective {
  public:
   Objective(const LocalMaps& maps, const ReferenceSet& refs, double scale, double barrier_weight)
       : maps_(maps), refs_(refs), barrier_weight_(barrier_weight) {
-    inv_scale_ = 1.0 / scale;
     n_ = maps.graph->vertexCount();
     refs_count_ = refs.indices.size();
-    // Normaliser Σ w δ² over all pairs (fixed, so energies of different free sets compare).
-    const double z = sum_(n_, [&](std::size_t j) {
-      double s = 0.0;
-      for (std::size_t t = 0; t < refs_count_; ++t) {
-        const double delta = refs_.row(t)[j] * inv_scale_;
-        if (delta > 0.0) s += delta * delta * pairWeight(delta);
-      }
-      return s;
-    });
-    stress_norm_ = z > 0.0 ? 1.0 / z : 0.0;
-    // The pair weights, once (a division less per pair in the hot loop).
-    weight_.resize(refs_count_ * n_);
-#pragma omp parallel for schedule(static) if (refs_count_ * n_ >= kParallelMin * 16)
-    for (std::size_t t = 0; t < refs_count_; ++t)
-      for (std::size_t j = 0; j < n_; ++j)
-        weight_[t * n_ + j] = static_cast<float>(pairWeight(refs_.row(t)[j] * inv_scale_));
+    setScale(scale);
     q_.assign(n_, 1.0);
     slope_.assign(n_, 0.0);
     curv_.assign(n_, 0.0);
@@ -550,6 +540,27 @@ class Objective {
     sdot_.assign(n_, 0.0);
     ref_of_.assign(n_, -1);
     for (std::size_t t = 0; t < refs_count_; ++t) ref_of_[refs.indices[t]] = static_cast<int32_t>(t);
+  }
+
+  // δ = g / scale: the normaliser and the pair weights.
+  void setScale(double scale) {
+    inv_scale_ = 1.0 / scale;
+    // Normaliser Σ w δ² over all pairs (fixed, so energies of different free sets compare).
+    const double z = sum_(n_, [&](std::size_t j) {
+      double s = 0.0;
+      for (std::size_t t = 0; t < refs_count_; ++t) {
+        const double delta = refs_.row(t)[j] * inv_scale_;
+        if (delta > 0.0) s += delta * delta * pairWeight(delta);
+      }
+      return s;
+    });
+    stress_norm_ = z > 0.0 ? 1.0 / z : 0.0;
+    // The pair weights, once (a division less per pair in the hot loop).
+    weight_.resize(refs_count_ * n_);
+#pragma omp parallel for schedule(static) if (refs_count_ * n_ >= kParallelMin * 16)
+    for (std::size_t t = 0; t < refs_count_; ++t)
+      for (std::size_t j = 0; j < n_; ++j)
+        weight_[t * n_ + j] = static_cast<float>(pairWeight(refs_.row(t)[j] * inv_scale_));
   }
 
   static double pairWeight(double delta) {
@@ -1388,6 +1399,25 @@ RepairOutcome repairFolds(const LocalMaps& maps, Objective& objective, Minimizer
 }
 
 // S_D of eq. 2, for the report (the MDS stage's vectorised evaluation).
+// The scale that minimises the relative error Σ ((d − δ)/δ)², δ = g / ρ, of the reference rows
+// for the map x as it is: ρ = Σ (d/g) / Σ (d/g)² (pairs with g = 0 left out); `fallback`
+// without such pairs. Summed in order: the same bits whatever the thread count.
+double fittedScale(const ReferenceSet& refs, const SpherePoints& x, double fallback) {
+  const std::size_t n = x.size();
+  double sum = 0.0, sum_squares = 0.0;
+  for (std::size_t t = 0; t < refs.indices.size(); ++t) {
+    const float* row = refs.row(t);
+    const Vec3& xr = x[refs.indices[t]];
+    for (std::size_t j = 0; j < n; ++j) {
+      if (!(row[j] > 0.0f)) continue;
+      const double ratio = arcFromSinCos(xr.cross(x[j]).norm(), xr.dot(x[j])) / double(row[j]);
+      sum += ratio;
+      sum_squares += ratio * ratio;
+    }
+  }
+  return sum > 0.0 && sum_squares > 0.0 ? sum / sum_squares : fallback;
+}
+
 double referenceStress(const ReferenceSet& refs, const SpherePoints& x, double scale) {
   return refs.indices.empty() ? 0.0 : sphericalStress(refs, x, scale);
 }
@@ -1515,7 +1545,7 @@ Result<SpherePoints> foldFreeMap(const SurfelSet& surfels, const SurfelGraph& gr
   Minimizer minimizer;
   auto log = [&](const char* step, const SpherePoints& x) {
     const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
-    rep.stress.push_back({step, referenceStress(refs, x, scale), ms, minimizer.total_steps});
+    rep.stress.push_back({step, referenceStress(refs, x, objective.scale()), ms, minimizer.total_steps});
   };
   minimizer.graph = &graph;
   auto announce = [&](const std::string& step, std::size_t count, double fraction) {
@@ -1526,6 +1556,21 @@ Result<SpherePoints> foldFreeMap(const SurfelSet& surfels, const SurfelGraph& gr
   const std::size_t max_local = n / 3;  // larger folded regions are global: rebuilt, not repaired
   std::vector<uint32_t> all(n);
   std::iota(all.begin(), all.end(), 0u);
+
+  // Step 2 on every point, then the scale and the map minimise the relative stress jointly:
+  // the scale is refitted to the relaxed map (closed form) and the map relaxed again, while the
+  // scale moves by more than kScaleRefitTolerance.
+  auto relaxAndRefit = [&](SpherePoints& x, const std::string& prefix) {
+    minimizer.run(objective, x, iterations, options.relax_stop, [] { return false; });
+    log((prefix + "relaxed").c_str(), x);
+    for (int round = 0; options.refit_scale && round < kScaleRefits; ++round) {
+      const double refit = fittedScale(refs, x, objective.scale());
+      if (!(std::abs(refit / objective.scale() - 1.0) > kScaleRefitTolerance)) break;
+      objective.setScale(refit);
+      minimizer.run(objective, x, iterations, options.relax_stop, [] { return false; });
+      log((prefix + "rescaled-relaxed").c_str(), x);
+    }
+  };
 
   // Large sets: 1 and 2 on a subset of about kCoarseTarget surfels (the stage that needs a few
   // hundred Newton steps), every other surfel harmonic between them, then 3 and a short 2.
@@ -1558,6 +1603,7 @@ Result<SpherePoints> foldFreeMap(const SurfelSet& surfels, const SurfelGraph& gr
     if (coarse_report.folded_after > 0.0)
       return Status(ErrorCode::kInvalidArgument, "fold-free map: the map of a subset of " + std::to_string(chosen.size()) +
                                                      " surfels stays folded");
+    if (coarse_report.scale != objective.scale()) objective.setScale(coarse_report.scale);  // refitted on the subset
     const double coarse_start =
         std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count() - coarse_report.ms;
     for (const StressStep& step : coarse_report.stress)
@@ -1661,8 +1707,7 @@ Result<SpherePoints> foldFreeMap(const SurfelSet& surfels, const SurfelGraph& gr
     objective.energy(x);
     if (objective.minQ() > 0.0) {
       announce("relaxing", n, 0.1);
-      minimizer.run(objective, x, iterations, options.relax_stop, [] { return false; });
-      log(first ? "relaxed" : "rebuilt-relaxed", x);
+      relaxAndRefit(x, first ? "" : "rebuilt-");
     }
     return x;
   };
@@ -1688,11 +1733,21 @@ Result<SpherePoints> foldFreeMap(const SurfelSet& surfels, const SurfelGraph& gr
       Result<SpherePoints> built = build(false);
       if (!built.ok()) return built.status();
       sphere = std::move(*built);
-    } else if (flipped) {
-      mirror(sphere);
+    } else {
+      if (options.refit_scale) {
+        objective.setFree(all);
+        objective.setPenalty(Penalty::kBarrier);
+        objective.energy(sphere);
+        if (objective.minQ() > 0.0) {
+          announce("relaxing", n, 0.5);
+          relaxAndRefit(sphere, "");
+        }
+      }
+      if (flipped) mirror(sphere);
     }
   }
   rep.folded_after = foldedFraction(surfels, graph, sphere);
+  rep.scale = objective.scale();
   rep.ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
   return sphere;
 }

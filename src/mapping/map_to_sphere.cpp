@@ -63,6 +63,7 @@ Result<SphereMap> mapToSphere(const SurfelSet& surfels, const MappingOptions& op
         foldFreeMap(surfels, *graph, *refs, map.scale, std::move(map.sphere), fold_free, &r.fold_free);
     if (!repaired.ok()) return repaired.status();
     map.sphere = std::move(*repaired);
+    map.scale = r.fold_free.scale;
   }
   clock.begin("measures", 0.95);
   r.folded_fraction = foldedFraction(surfels, *graph, map.sphere);

@@ -207,6 +207,54 @@ TEST(FoldFree, AFoldFreeInputIsReturnedUnchanged) {
   EXPECT_EQ(*kept, mirrored);
 }
 
+// The scale that minimises the relative error of the reference rows for the map `x`.
+double relativeFitScale(const ReferenceSet& refs, const SpherePoints& x) {
+  double sum = 0.0, sum_squares = 0.0;
+  for (std::size_t t = 0; t < refs.indices.size(); ++t)
+    for (std::size_t j = 0; j < x.size(); ++j) {
+      const double g = refs.row(t)[j];
+      if (!(g > 0.0)) continue;
+      const Eigen::Vector3d& a = x[refs.indices[t]];
+      const double ratio = std::atan2(a.cross(x[j]).norm(), a.dot(x[j])) / g;
+      sum += ratio;
+      sum_squares += ratio * ratio;
+    }
+  return sum / sum_squares;
+}
+
+TEST(FoldFree, RefitScaleFindsTheScaleOfTheUnitSphereFromAWrongStart) {
+  // On the unit sphere the graph distances are the arcs (up to the graph's zig-zag): the scale
+  // that fits the identity map is about 1. Started 25 % off, the refit comes back to it.
+  Problem p = makeProblem(analyticSurfels(AnalyticShape::kSphere, Sampling::kRandom, 3), 30);
+  const double identity_scale = relativeFitScale(p.refs, p.surfels.position);
+  ASSERT_NEAR(identity_scale, 1.0, 0.05);
+  const double wrong = 1.25 * identity_scale;
+  FoldFreeReport plain_report, refit_report;
+  Result<SpherePoints> plain = foldFreeMap(p.surfels, p.graph, p.refs, wrong, {}, {}, &plain_report);
+  ASSERT_TRUE(plain.ok()) << plain.status().toString();
+  EXPECT_EQ(plain_report.scale, wrong);
+  EXPECT_FALSE(hasStep(plain_report, "rescaled-relaxed"));
+  FoldFreeOptions options;
+  options.refit_scale = true;
+  Result<SpherePoints> refit = foldFreeMap(p.surfels, p.graph, p.refs, wrong, {}, options, &refit_report);
+  ASSERT_TRUE(refit.ok()) << refit.status().toString();
+  EXPECT_TRUE(hasStep(refit_report, "rescaled-relaxed"));
+  EXPECT_NEAR(refit_report.scale, identity_scale, 0.02 * identity_scale);
+  EXPECT_EQ(foldedFraction(p.surfels, p.graph, *refit), 0.0);
+  const double plain_error = mappingError(p.graph, *plain, wrong).rms;
+  const double refit_error = mappingError(p.graph, *refit, refit_report.scale).rms;
+  EXPECT_LT(refit_error, 0.03);
+  EXPECT_LT(refit_error, 0.5 * plain_error);
+  // A given fold-free map is relaxed as a whole and rescaled too (without the option it is
+  // returned unchanged: AFoldFreeInputIsReturnedUnchanged).
+  FoldFreeReport given_report;
+  Result<SpherePoints> given = foldFreeMap(p.surfels, p.graph, p.refs, wrong, *plain, options, &given_report);
+  ASSERT_TRUE(given.ok()) << given.status().toString();
+  EXPECT_TRUE(hasStep(given_report, "relaxed"));
+  EXPECT_NEAR(given_report.scale, identity_scale, 0.02 * identity_scale);
+  EXPECT_LT(mappingError(p.graph, *given, given_report.scale).rms, 0.5 * plain_error);
+}
+
 TEST(FoldFree, BunnyHasNoFoldedSurfels) {
   const std::string path = std::string(SURFELWAVE_SHARED_DATA) + "/bunny/bunny.off";
   if (!std::filesystem::exists(path)) GTEST_SKIP() << "no shared data at " << path;

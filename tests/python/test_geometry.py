@@ -105,6 +105,19 @@ def test_a_map_to_the_sphere_is_the_one_compress_makes(sphere_ply, sphere, tmp_p
     assert surfelwave.compress(sphere, bytes=400, sphere=u)[0] == surfelwave.compress(sphere, bytes=400)[0]
 
 
+def test_refit_scale_is_the_cli_s_flag(sphere_ply, sphere, tmp_path, cli):
+    u, report = surfelwave.map_to_sphere(sphere, refit_scale=True)
+    cli_report = cli("map", sphere_ply, "--out", tmp_path / "m.ply", "--refit-scale", "--json", json_output=True)
+    assert report["scale"] == pytest.approx(cli_report["scale"], rel=1e-9)
+    assert report["mapping_error_rms"] == pytest.approx(cli_report["mapping_error_rms"], rel=1e-9)
+    mapped = surfelwave.read(tmp_path / "m.ply")["extra"]
+    np.testing.assert_array_equal(u.astype(np.float32), np.stack([mapped["u_x"], mapped["u_y"], mapped["u_z"]], 1))
+    # On a sphere the fitted scale is already right: the refit keeps it within its 1 %.
+    plain = surfelwave.map_to_sphere(sphere)[1]
+    assert report["scale"] == pytest.approx(plain["scale"], rel=0.01)
+    assert report["mapping_error_rms"] < 0.1 and report["folded_fraction"] == 0.0
+
+
 def test_render_gives_the_cli_s_image(sphere_ply, sphere, tmp_path, cli):
     cli("render", sphere_ply, tmp_path / "cli.png", "--size", "64x48", "--view", "10,40")
     image = surfelwave.render(sphere, tmp_path / "python.png", size=(64, 48), view=(10, 40))
