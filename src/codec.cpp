@@ -11,6 +11,7 @@
 #include <cmath>
 #include <cstdio>
 #include <limits>
+#include <optional>
 
 #include "coding/container.h"
 #include "coding/stream_interleave.h"
@@ -278,13 +279,13 @@ double symmetricD2(const PointMetrics& m) { return std::max(m.ref_to_test.d2_mse
 // The symmetric point-to-plane MSE between the input and the surface a file decodes to (at grid
 // `level`; −1: the file's own), with `normals` as pointMetrics takes them. On the decoded
 // surface's own normals (kOwn) it is what the frames choice compares.
-Result<double> surfaceError(const SurfelSet& input, const std::vector<uint8_t>& file,
+Result<double> surfaceError(const PointMetricsReference& input, const std::vector<uint8_t>& file,
                             D2Normals normals = D2Normals::kOwn, int level = -1) {
   DecompressOptions at_level;
   at_level.level = level;
   Result<DecodedSurface> decoded = decompress(file.data(), file.size(), at_level);
   if (!decoded.ok()) return decoded.status();
-  Result<PointMetrics> m = pointMetrics(input, decoded->surfels, {.d2_normals = normals});
+  Result<PointMetrics> m = input.against(decoded->surfels, normals);
   if (!m.ok()) return m.status();
   return symmetricD2(*m);
 }
@@ -375,6 +376,7 @@ struct Prepared {
   Eigen::Vector3d lo, hi;
   SphereMap map;                          // the map the file is coded on
   std::vector<Eigen::Vector3d> unwarped;  // when map is area-warped: the map before the warp
+  std::optional<PointMetricsReference> metrics;  // of `work`, for every D2 the encoder measures
 };
 
 // The file on the level-`level` grid: every stage from the resampling on. `r` keeps what the
@@ -714,12 +716,13 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
     auto score = [&](bool local_frames) -> Result<double> {
       transform(local_frames);
       const std::vector<uint8_t> file = codedFile(trial);
-      Result<double> whole = surfaceError(work, file);
+      Result<double> whole = surfaceError(*prepared.metrics, file);
       if (!whole.ok()) return whole.status();
       const std::size_t quarter = file.size() / 4;
       constexpr double kTiny = 1e-300;  // a perfect reconstruction (a constant-geometry test) has log −∞
       if (quarter < coded_header_bytes + maskBytes() + 2 * kZerotreeHeaderBytes + 16) return std::log(std::max(*whole, kTiny));
-      Result<double> prefix = surfaceError(work, std::vector<uint8_t>(file.begin(), file.begin() + std::ptrdiff_t(quarter)));
+      Result<double> prefix =
+          surfaceError(*prepared.metrics, std::vector<uint8_t>(file.begin(), file.begin() + std::ptrdiff_t(quarter)));
       if (!prefix.ok()) return prefix.status();
       return std::log(std::max(*whole, kTiny)) + std::log(std::max(*prefix, kTiny));
     };
@@ -762,7 +765,7 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
   // A file's distortion: the D2 MSE in peak² units (the larger direction) and, with split colour,
   // color_importance × the Y MSE (the larger direction): the automatic split's D.
   auto distortionOfSurface = [&](const SurfelSet& decoded) -> Result<double> {
-    Result<PointMetrics> m = pointMetrics(work, decoded);
+    Result<PointMetrics> m = prepared.metrics->against(decoded);
     if (!m.ok()) return m.status();
     const double d2 = symmetricD2(*m) / (m->peak * m->peak);
     return split ? d2 + options.color_importance * std::max(m->ref_to_test.y_mse, m->test_to_ref.y_mse) : d2;
@@ -992,7 +995,7 @@ Result<LevelChoice> chooseLevel(Prepared& prepared, const CompressOptions& optio
     if (!decoded.ok()) return decoded.status();
     Result<MlsError> e = reference->against(decoded->surfels);
     if (!e.ok()) return e.status();
-    Result<PointMetrics> m = pointMetrics(work, decoded->surfels);
+    Result<PointMetrics> m = prepared.metrics->against(decoded->surfels);
     if (!m.ok()) return m.status();
     const double d2 = std::max(symmetricD2(*m), 1e-300);
     const double score = 2.0 * std::log(std::max(e->e_rms, 1e-150)) + std::log(d2);
@@ -1104,7 +1107,10 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
     r.area_spread_after = warp_report.density_spread_after;
   }
 
-  Prepared prepared{std::move(work), lo, hi, std::move(*map), std::move(unwarped)};
+  Prepared prepared{std::move(work), lo, hi, std::move(*map), std::move(unwarped), std::nullopt};
+  Result<PointMetricsReference> metrics = PointMetricsReference::prepare(prepared.work);
+  if (!metrics.ok()) return metrics.status();
+  prepared.metrics = std::move(*metrics);
   const std::size_t limit = byteLimit(options, n);
   int level = gridLevelFor(n, options.level_offset.value_or(0));
   const bool level_search = !options.level_offset && limit > 0 && !(options.max_error > 0.0) && n <= kMaxSearchSurfels &&
@@ -1200,9 +1206,9 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
     // What the refinement does to the geometry: D2 of the decoded surface against that of the
     // geometry grid alone (the same file decoded at its level), on pc_error's normals.
     clock.begin("geometry check", 0.98);
-    Result<double> decoded_d2 = surfaceError(prepared.work, *file, D2Normals::kTransferred);
+    Result<double> decoded_d2 = surfaceError(*prepared.metrics, *file, D2Normals::kTransferred);
     if (!decoded_d2.ok()) return decoded_d2.status();
-    Result<double> grid_d2 = surfaceError(prepared.work, *file, D2Normals::kTransferred, level);
+    Result<double> grid_d2 = surfaceError(*prepared.metrics, *file, D2Normals::kTransferred, level);
     if (!grid_d2.ok()) return grid_d2.status();
     constexpr double kTiny = 1e-300;  // a perfect grid (a constant-geometry test) does not divide by 0
     r.geometry_d2_loss_db = 10.0 * std::log10(std::max(*decoded_d2, kTiny) / std::max(*grid_d2, kTiny));

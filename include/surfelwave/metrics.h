@@ -78,6 +78,26 @@ struct PointMetrics {
 Result<PointMetrics> pointMetrics(const SurfelSet& reference, const SurfelSet& test,
                                   const PointMetricsOptions& options = {});
 
+// The reference's half of pointMetrics, prepared once for measuring many test sets against it
+// (the codec's searches): its k-d tree, its normals (estimated once when it has none) and the
+// peak. against(test, normals) equals pointMetrics(reference, test, {peak, normals}) bit for bit;
+// prepare fails as pointMetrics does on a bad reference or peak. It keeps a copy of the
+// reference's positions, normals and colours: the set need not outlive it.
+class PointMetricsReference {
+ public:
+  static Result<PointMetricsReference> prepare(const SurfelSet& reference, double peak = 0.0);
+  Result<PointMetrics> against(const SurfelSet& test, D2Normals normals = D2Normals::kTransferred) const;
+
+  PointMetricsReference(PointMetricsReference&&) noexcept;
+  PointMetricsReference& operator=(PointMetricsReference&&) noexcept;
+  ~PointMetricsReference();
+
+ private:
+  PointMetricsReference();
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
 // ---- MLS surface error (src/metrics/mls_error.cpp) ----
 
 struct MlsErrorOptions {

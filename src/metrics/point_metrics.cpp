@@ -39,11 +39,12 @@ double colourPsnr(double mse) {
 }
 
 // A → B over the points of `a`; `b_normal` empty means "no normals" (D2 = D1), colours are used
-// when both are non-empty.
+// when both are non-empty. `nearest` (optional): each point's nearest point of b, already found.
 DirectedPointMetrics directedMetrics(const std::vector<Eigen::Vector3d>& a, const std::vector<Eigen::Vector3f>& a_color,
                                      const PointKdTree& b_tree, const std::vector<Eigen::Vector3d>& b,
                                      const std::vector<Eigen::Vector3d>& b_normal,
-                                     const std::vector<Eigen::Vector3f>& b_color) {
+                                     const std::vector<Eigen::Vector3f>& b_color,
+                                     const std::vector<uint32_t>* nearest = nullptr) {
   const std::size_t n = a.size();
   const bool colour = !a_color.empty() && !b_color.empty();
   const std::size_t blocks = (n + kBlock - 1) / kBlock;
@@ -55,8 +56,12 @@ DirectedPointMetrics directedMetrics(const std::vector<Eigen::Vector3d>& a, cons
     const std::size_t begin = static_cast<std::size_t>(blk) * kBlock, end = std::min(n, begin + kBlock);
     for (std::size_t i = begin; i < end; ++i) {
       uint32_t j = 0;
-      double dist2 = 0.0;
-      b_tree.knn(a[i], 1, &j, &dist2);
+      if (nearest) {
+        j = (*nearest)[i];
+      } else {
+        double dist2 = 0.0;
+        b_tree.knn(a[i], 1, &j, &dist2);
+      }
       const Eigen::Vector3d d = a[i] - b[j];
       const double e1 = d.squaredNorm();
       double e2 = e1;
@@ -121,15 +126,10 @@ Result<NormalSource> normalsFor(const SurfelSet& set, std::vector<Eigen::Vector3
 // Accumulated in reference order, so the sums are the same for any thread count. pc_error gives a
 // test point that receives none its nearest reference point's normal; D2 of reference → test
 // never reads those (it only visits nearest test points), so they are left zero here.
+// `nearest_test`: each reference point's nearest test point.
 std::vector<Eigen::Vector3d> transferredNormals(const std::vector<Eigen::Vector3d>& reference,
                                                 const std::vector<Eigen::Vector3d>& reference_normal,
-                                                const PointKdTree& test_tree, std::size_t test_size) {
-  std::vector<uint32_t> nearest_test(reference.size());
-#pragma omp parallel for schedule(static)
-  for (std::size_t i = 0; i < reference.size(); ++i) {
-    double dist2 = 0.0;
-    test_tree.knn(reference[i], 1, &nearest_test[i], &dist2);
-  }
+                                                const std::vector<uint32_t>& nearest_test, std::size_t test_size) {
   std::vector<Eigen::Vector3d> normal(test_size, Eigen::Vector3d::Zero());
   std::vector<uint32_t> count(test_size, 0);
   for (std::size_t i = 0; i < reference.size(); ++i) {
@@ -143,41 +143,75 @@ std::vector<Eigen::Vector3d> transferredNormals(const std::vector<Eigen::Vector3
 
 }  // namespace
 
-Result<PointMetrics> pointMetrics(const SurfelSet& reference, const SurfelSet& test,
-                                  const PointMetricsOptions& options) {
-  if (reference.empty() || test.empty())
-    return Status(ErrorCode::kInvalidArgument,
-                  std::string("pointMetrics: the ") + (reference.empty() ? "reference" : "test") + " set is empty");
-  if (!reference.consistent() || !test.consistent())
+struct PointMetricsReference::Impl {
+  SurfelSet reference;  // a copy: the tree points into it
+  double peak = 0.0;
+  std::vector<Eigen::Vector3d> normal_storage;
+  const std::vector<Eigen::Vector3d>* normals = nullptr;
+  NormalSource normal_source = NormalSource::kGiven;
+  std::unique_ptr<PointKdTree> tree;
+};
+
+PointMetricsReference::PointMetricsReference() = default;
+PointMetricsReference::PointMetricsReference(PointMetricsReference&&) noexcept = default;
+PointMetricsReference& PointMetricsReference::operator=(PointMetricsReference&&) noexcept = default;
+PointMetricsReference::~PointMetricsReference() = default;
+
+Result<PointMetricsReference> PointMetricsReference::prepare(const SurfelSet& reference, double peak) {
+  if (reference.empty()) return Status(ErrorCode::kInvalidArgument, "pointMetrics: the reference set is empty");
+  if (!reference.consistent())
     return Status(ErrorCode::kInvalidArgument, "pointMetrics: a set has attributes of the wrong length");
-  if (!(options.peak >= 0.0) || !std::isfinite(options.peak))
+  if (!(peak >= 0.0) || !std::isfinite(peak))
     return Status(ErrorCode::kInvalidArgument, "pointMetrics: peak must be a finite number >= 0");
-  PointMetrics m;
-  m.peak = options.peak > 0.0 ? options.peak : boundingBox(reference.position).diagonal();
-  if (!(m.peak > 0.0))
+  PointMetricsReference out;
+  out.impl_ = std::make_unique<Impl>();
+  Impl& r = *out.impl_;
+  r.reference.position = reference.position;
+  r.reference.normal = reference.normal;
+  r.reference.color = reference.color;
+  r.peak = peak > 0.0 ? peak : boundingBox(reference.position).diagonal();
+  if (!(r.peak > 0.0))
     return Status(ErrorCode::kInvalidArgument,
                   "pointMetrics: the reference's bounding box is a single point; give the peak explicitly");
+  Result<NormalSource> source = normalsFor(r.reference, r.normal_storage, r.normals);
+  if (!source.ok()) return source.status();
+  r.normal_source = *source;
+  r.tree = std::make_unique<PointKdTree>(r.reference.position);
+  return out;
+}
 
-  std::vector<Eigen::Vector3d> ref_storage, test_storage;
-  const std::vector<Eigen::Vector3d>* ref_normals = nullptr;
+Result<PointMetrics> PointMetricsReference::against(const SurfelSet& test, D2Normals normals) const {
+  if (test.empty()) return Status(ErrorCode::kInvalidArgument, "pointMetrics: the test set is empty");
+  if (!test.consistent()) return Status(ErrorCode::kInvalidArgument, "pointMetrics: a set has attributes of the wrong length");
+  const Impl& r = *impl_;
+  const SurfelSet& reference = r.reference;
+  PointMetrics m;
+  m.peak = r.peak;
+  m.reference_normals = r.normal_source;
+  std::vector<Eigen::Vector3d> test_storage;
   const std::vector<Eigen::Vector3d>* test_normals = nullptr;
-  Result<NormalSource> ref_source = normalsFor(reference, ref_storage, ref_normals);
-  if (!ref_source.ok()) return ref_source.status();
-  const PointKdTree ref_tree(reference.position), test_tree(test.position);
-  m.reference_normals = *ref_source;
-  if (options.d2_normals == D2Normals::kOwn || *ref_source == NormalSource::kNone) {
+  const PointKdTree test_tree(test.position);
+  // Each reference point's nearest test point: the normal transfer and D2 of reference → test
+  // both need it.
+  std::vector<uint32_t> nearest_test(reference.size());
+#pragma omp parallel for schedule(static)
+  for (std::size_t i = 0; i < reference.size(); ++i) {
+    double dist2 = 0.0;
+    test_tree.knn(reference.position[i], 1, &nearest_test[i], &dist2);
+  }
+  if (normals == D2Normals::kOwn || r.normal_source == NormalSource::kNone) {
     Result<NormalSource> test_source = normalsFor(test, test_storage, test_normals);
     if (!test_source.ok()) return test_source.status();
     m.test_normals = *test_source;
   } else {
-    test_storage = transferredNormals(reference.position, *ref_normals, test_tree, test.size());
+    test_storage = transferredNormals(reference.position, *r.normals, nearest_test, test.size());
     test_normals = &test_storage;
     m.test_normals = NormalSource::kTransferred;
   }
-  m.ref_to_test =
-      directedMetrics(reference.position, reference.color, test_tree, test.position, *test_normals, test.color);
+  m.ref_to_test = directedMetrics(reference.position, reference.color, test_tree, test.position, *test_normals,
+                                  test.color, &nearest_test);
   m.test_to_ref =
-      directedMetrics(test.position, test.color, ref_tree, reference.position, *ref_normals, reference.color);
+      directedMetrics(test.position, test.color, *r.tree, reference.position, *r.normals, reference.color);
 
   const DirectedPointMetrics &a = m.ref_to_test, &b = m.test_to_ref;
   m.d1_psnr = geometryPsnr(std::max(a.d1_mse, b.d1_mse), m.peak);
@@ -201,6 +235,16 @@ Result<PointMetrics> pointMetrics(const SurfelSet& reference, const SurfelSet& t
         m.yuv_psnr_test_to_ref = std::numeric_limits<double>::quiet_NaN();
   }
   return m;
+}
+
+Result<PointMetrics> pointMetrics(const SurfelSet& reference, const SurfelSet& test,
+                                  const PointMetricsOptions& options) {
+  if (reference.empty() || test.empty())
+    return Status(ErrorCode::kInvalidArgument,
+                  std::string("pointMetrics: the ") + (reference.empty() ? "reference" : "test") + " set is empty");
+  Result<PointMetricsReference> prepared = PointMetricsReference::prepare(reference, options.peak);
+  if (!prepared.ok()) return prepared.status();
+  return prepared->against(test, options.d2_normals);
 }
 
 }  // namespace surfelwave

@@ -246,6 +246,51 @@ TEST(PointMetrics, SameResultForAnyThreadCount) {
   EXPECT_GT(one->ref_to_test.d1_mse, 0.0);
 }
 
+void expectSameMetrics(const PointMetrics& a, const PointMetrics& b) {
+  for (auto [x, y] : {std::pair{&a.ref_to_test, &b.ref_to_test}, std::pair{&a.test_to_ref, &b.test_to_ref}}) {
+    EXPECT_EQ(x->d1_mse, y->d1_mse);
+    EXPECT_EQ(x->d2_mse, y->d2_mse);
+    EXPECT_EQ(x->hausdorff2, y->hausdorff2);
+  }
+  EXPECT_EQ(a.peak, b.peak);
+  EXPECT_EQ(a.d2_psnr, b.d2_psnr);
+  EXPECT_EQ(a.reference_normals, b.reference_normals);
+  EXPECT_EQ(a.test_normals, b.test_normals);
+}
+
+TEST(PointMetrics, APreparedReferenceMeasuresEachTestSetAsAFreshOneDoes) {
+  // Reused for several test sets, in any order, with either D2 normals: no state carries over
+  // from one measurement to the next, also where the reference's normals are estimated.
+  SurfelSet with_normals = planeGrid(30, 0.1);
+  for (std::size_t i = 0; i < with_normals.size(); ++i) with_normals.position[i].z() = 0.02 * uniformAt(21, i);
+  SurfelSet without_normals = with_normals;
+  without_normals.normal.clear();
+  SurfelSet near = moved(planeGrid(25, 0.12), {0.01, 0.02, 0.03});
+  SurfelSet far = moved(planeGrid(12, 0.25), {0.0, 0.0, -0.2});
+  for (const SurfelSet* reference : {&with_normals, &without_normals}) {
+    Result<PointMetricsReference> prepared = PointMetricsReference::prepare(*reference);
+    ASSERT_TRUE(prepared.ok()) << prepared.status().toString();
+    for (D2Normals normals : {D2Normals::kTransferred, D2Normals::kOwn})
+      for (const SurfelSet* test : {&near, &far, &near}) {
+        Result<PointMetrics> reused = prepared->against(*test, normals);
+        Result<PointMetrics> fresh = pointMetrics(*reference, *test, {.d2_normals = normals});
+        ASSERT_TRUE(reused.ok() && fresh.ok());
+        expectSameMetrics(*reused, *fresh);
+        EXPECT_GT(reused->ref_to_test.d2_mse, 0.0);
+      }
+  }
+  // The offset copy's D2 both ways is its offset along the normal, squared (as above).
+  Result<PointMetricsReference> plane = PointMetricsReference::prepare(planeGrid(20, 0.1));
+  ASSERT_TRUE(plane.ok());
+  Result<PointMetrics> lifted = plane->against(moved(planeGrid(20, 0.1), {0.0, 0.0, 0.05}));
+  ASSERT_TRUE(lifted.ok());
+  EXPECT_NEAR(lifted->ref_to_test.d2_mse, 0.0025, 1e-15);
+  EXPECT_NEAR(lifted->test_to_ref.d2_mse, 0.0025, 1e-15);
+  EXPECT_EQ(PointMetricsReference::prepare(SurfelSet{}).status().code(), ErrorCode::kInvalidArgument);
+  EXPECT_EQ(PointMetricsReference::prepare(near, -1.0).status().code(), ErrorCode::kInvalidArgument);
+  EXPECT_EQ(plane->against(SurfelSet{}).status().code(), ErrorCode::kInvalidArgument);
+}
+
 TEST(PointMetrics, RejectsEmptySetsAndBadPeaks) {
   const SurfelSet plane = planeGrid(4, 0.1);
   EXPECT_EQ(pointMetrics(SurfelSet{}, plane).status().code(), ErrorCode::kInvalidArgument);
