@@ -1398,7 +1398,6 @@ RepairOutcome repairFolds(const LocalMaps& maps, Objective& objective, Minimizer
   return outcome;
 }
 
-// S_D of eq. 2, for the report (the MDS stage's vectorised evaluation).
 // The scale that minimises the relative error Σ ((d − δ)/δ)², δ = g / ρ, of the reference rows
 // for the map x as it is: ρ = Σ (d/g) / Σ (d/g)² (pairs with g = 0 left out); `fallback`
 // without such pairs. Summed in order: the same bits whatever the thread count.
@@ -1418,6 +1417,7 @@ double fittedScale(const ReferenceSet& refs, const SpherePoints& x, double fallb
   return sum > 0.0 && sum_squares > 0.0 ? sum / sum_squares : fallback;
 }
 
+// S_D of eq. 2, for the report (the MDS stage's vectorised evaluation).
 double referenceStress(const ReferenceSet& refs, const SpherePoints& x, double scale) {
   return refs.indices.empty() ? 0.0 : sphericalStress(refs, x, scale);
 }
