@@ -504,7 +504,7 @@ py::tuple pyCompress(py::object surfels, py::object positions, py::object normal
 }
 
 py::tuple pyDecompress(py::buffer data, std::optional<std::size_t> max_bytes, std::optional<int> level,
-                       bool keep_outliers, std::optional<int> threads) {
+                       bool keep_outliers, bool keep_gaps, std::optional<int> threads) {
   checkThreads(threads);
   const auto start = std::chrono::steady_clock::now();
   const py::buffer_info info = data.request();
@@ -522,6 +522,7 @@ py::tuple pyDecompress(py::buffer data, std::optional<std::size_t> max_bytes, st
     options.level = *level;
   }
   options.keep_outliers = keep_outliers;
+  options.keep_gaps = keep_gaps;
   sw::DecompressReport report;
   sw::DecodedSurface decoded;
   {
@@ -544,6 +545,7 @@ py::tuple pyDecompress(py::buffer data, std::optional<std::size_t> max_bytes, st
   r["hole_mask_deferred"] = report.hole_mask_deferred;
   r["outlier_vertices"] = report.outlier_vertices;
   r["snapped_vertices"] = report.snapped_vertices;
+  r["gap_vertices"] = report.gap_vertices;
   r["stages"] = stagesDict(report.stages);
   r["ms"] = millisecondsSince(start);
   return py::make_tuple(surfelsToDict(decoded.surfels, &decoded.mesh.triangles), r);
@@ -879,16 +881,17 @@ Raises surfelwave.Error: invalid_argument (fewer than 32 surfels), disconnected,
 Cost: dominated by the spherical map, O(refs * N log N); seconds for 10^4 surfels.)");
 
   m.def("decompress", &pyDecompress, "data"_a, py::kw_only(), "max_bytes"_a = py::none(), "level"_a = py::none(),
-        "keep_outliers"_a = false, "threads"_a = py::none(),
-        R"(decompress(data, *, max_bytes=None, level=None, keep_outliers=False, threads=None) -> (dict, dict)
+        "keep_outliers"_a = false, "keep_gaps"_a = false, "threads"_a = py::none(),
+        R"(decompress(data, *, max_bytes=None, level=None, keep_outliers=False, keep_gaps=False, threads=None) -> (dict, dict)
 
 Decodes a .sfw stream or any prefix of one (max_bytes: decode only that many bytes; a shorter prefix
 gives a coarser surface). Gives one surfel per kept grid vertex: positions, normals, radii, colors if
 coded, and "faces", the grid triangles among them (outward). level: the output grid level; above the
-coded one the surface is refined by butterfly subdivision. keep_outliers: keep the vertices the file's
+coded one the surface is refined by butterfly subdivision, without the new vertices on edges that span
+a gap (longer than twice the median; keep_gaps=True keeps them). keep_outliers: keep the vertices the file's
 outlier mask drops (decoded vertices far off the input). The report has the keys of
 `decompress --json` (surfels_out, surfels_in, coded_level, level, bytes_read, truncated, masks_cut,
-complete, planes_completed, trimmed_vertices, hole_mask_level, hole_mask_deferred, outlier_vertices, snapped_vertices, stages, ms). Memory-safe on any bytes: a damaged stream raises
+complete, planes_completed, trimmed_vertices, hole_mask_level, hole_mask_deferred, outlier_vertices, snapped_vertices, gap_vertices, stages, ms). Memory-safe on any bytes: a damaged stream raises
 surfelwave.Error (corrupt_stream, truncated, newer_version, ...). Cost: O(grid vertices).)");
 
   m.def("error", &pyError, "reference"_a, "test"_a, py::kw_only(), "peak"_a = py::none(), "own_normals"_a = false,

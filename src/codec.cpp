@@ -68,19 +68,40 @@ void quantiseKlt(const Klt& klt, ContainerHeader& header) {
   }
 }
 
+// A new vertex of a refinement whose edge is longer than this many times the median edge of its
+// level spans a gap (decompress without a snap mask).
+constexpr double kGapFactor = 2.0;
+
 // Interpolating butterfly subdivision from level `from` to the sphere's level (the predict step of
 // the inverse transform with zero details and no update, so the coded vertices keep their values).
 // A new vertex flagged in `snapped` (indexed by vertex, any length) takes the value of its edge's
 // end v0 instead: the encoder flags those the butterfly would put far off the surface.
-void butterflyRefine(const Icosphere& sphere, int from, Eigen::MatrixXd& signal, const std::vector<uint8_t>& snapped = {}) {
+// With `gaps` (a departure from plain subdivision, for a decoder without a snap mask): a new
+// vertex whose edge (columns 0–2) is longer than kGapFactor × the median edge of its level also
+// takes v0's value and is flagged in *gaps (resized to the sphere's vertex count). Such an edge
+// spans a part the map crushed or a hole, and its midpoint lies off the surface.
+void butterflyRefine(const Icosphere& sphere, int from, Eigen::MatrixXd& signal, const std::vector<uint8_t>& snapped = {},
+                     std::vector<uint8_t>* gaps = nullptr) {
+  if (gaps) gaps->assign(Icosphere::vertexCount(sphere.level()), 0);
+  std::vector<double> length;
   for (int j = from; j < sphere.level(); ++j) {
     const std::span<const OddVertexStencil> stencils = sphere.stencils(j);
     const Eigen::Index first = Eigen::Index(Icosphere::vertexCount(j));
+    double longest = std::numeric_limits<double>::infinity();
+    if (gaps) {
+      length.resize(stencils.size());
+      for (std::size_t k = 0; k < stencils.size(); ++k)
+        length[k] = (signal.block<1, 3>(stencils[k].v0, 0) - signal.block<1, 3>(stencils[k].v1, 0)).norm();
+      std::nth_element(length.begin(), length.begin() + std::ptrdiff_t(length.size() / 2), length.end());
+      longest = kGapFactor * length[length.size() / 2];
+    }
 #pragma omp parallel for schedule(static)
     for (std::ptrdiff_t k = 0; k < std::ptrdiff_t(stencils.size()); ++k) {
       const OddVertexStencil& s = stencils[std::size_t(k)];
       const std::size_t v = std::size_t(first + k);
-      if (v < snapped.size() && snapped[v])
+      const bool gap = gaps && (signal.block<1, 3>(s.v0, 0) - signal.block<1, 3>(s.v1, 0)).norm() > longest;
+      if (gap) (*gaps)[v] = 1;
+      if ((v < snapped.size() && snapped[v]) || gap)
         signal.row(first + k) = signal.row(s.v0);
       else
         signal.row(first + k) = 0.5 * (signal.row(s.v0) + signal.row(s.v1)) + 0.125 * (signal.row(s.f0) + signal.row(s.f1)) -
@@ -318,7 +339,7 @@ void weightCoefficients(const SphericalWavelet& wavelet, bool local_frames, bool
 // frames, the inverse wavelet transform, to the signal at `level` (partial synthesis below the
 // coded level, butterfly subdivision above it).
 Eigen::MatrixXd synthesise(Eigen::MatrixXd coded, int coded_level, int level, bool local_frames,
-                           const std::vector<uint8_t>& snapped = {}) {
+                           const std::vector<uint8_t>& snapped = {}, std::vector<uint8_t>* gaps = nullptr) {
   const std::shared_ptr<const SphericalWavelet> wavelet = SphericalWavelet::get(coded_level);
   weightCoefficients(*wavelet, local_frames, false, coded);
   if (local_frames) geometryFromLocalFrames(*wavelet, coded);
@@ -330,7 +351,7 @@ Eigen::MatrixXd synthesise(Eigen::MatrixXd coded, int coded_level, int level, bo
   wavelet->inverse(coded);
   Eigen::MatrixXd signal = Eigen::MatrixXd::Zero(Eigen::Index(Icosphere::vertexCount(level)), coded.cols());
   signal.topRows(coded.rows()) = coded;
-  butterflyRefine(*Icosphere::get(level), coded_level, signal, snapped);
+  butterflyRefine(*Icosphere::get(level), coded_level, signal, snapped, gaps);
   return signal;
 }
 
@@ -657,6 +678,7 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
         withMasks(header, std::vector<uint8_t>(geometry.begin(), geometry.begin() + std::ptrdiff_t(geometry_used)), false);
     DecompressOptions at_color_level;
     at_color_level.level = color_level;
+    at_color_level.keep_gaps = true;  // refined as the split file's decoder refines it
     Result<DecodedSurface> decoded = decompress(geometry_file.data(), geometry_file.size(), at_color_level);
     if (!decoded.ok()) return decoded.status();
     std::vector<Eigen::Vector3d> targets = color_kept.empty() ? decoded->surfels.position : color_fallback_positions;
@@ -1385,7 +1407,12 @@ Result<DecodedSurface> decompress(const uint8_t* data, std::size_t size, const D
 
   clock.begin("transform", 0.5);
   const bool local_frames = (header.flags & kFlagLocalFrames) != 0;
-  Eigen::MatrixXd signal = synthesise(std::move(decoded->coefficients), coded_level, level, local_frames, snapped);
+  // Refined above the coded level from a geometry-only file (its 3 channels a rotation of x, y, z),
+  // the new vertices on edges that span a gap are dropped (butterflyRefine).
+  std::vector<uint8_t> gaps;
+  const bool find_gaps = !split && channels == 3 && level > coded_level && !options.keep_gaps;
+  Eigen::MatrixXd signal =
+      synthesise(std::move(decoded->coefficients), coded_level, level, local_frames, snapped, find_gaps ? &gaps : nullptr);
   if (split) {
     const Eigen::MatrixXd color_signal = synthesise(std::move(color->coefficients), color_level, level, false);
     signal.conservativeResize(Eigen::NoChange, 6);
@@ -1427,9 +1454,10 @@ Result<DecodedSurface> decompress(const uint8_t* data, std::size_t size, const D
   if (!surfels.ok()) return surfels.status();
   out.surfels = std::move(*surfels);
   capRadii(out.surfels.radius);
-  if (!trimmed.empty() || !outliers.empty()) {
-    // Normals and radii come from the whole grid mesh; then the trimmed vertices and the outliers
-    // go (those of the outlier mask's level that the decoded level has).
+  const bool any_gap = std::find(gaps.begin(), gaps.end(), uint8_t(1)) != gaps.end();
+  if (!trimmed.empty() || !outliers.empty() || any_gap) {
+    // Normals and radii come from the whole grid mesh; then the trimmed vertices, the outliers
+    // (those of the outlier mask's level that the decoded level has) and the gap vertices go.
     std::vector<uint8_t> kept = trimmed.empty() ? std::vector<uint8_t>(v, 1) : keptVertices(*Icosphere::get(level), mask_level, trimmed);
     r.trimmed_vertices = std::size_t(std::count(kept.begin(), kept.end(), 0));
     if (!trimmed.empty()) r.hole_mask_level = mask_level;
@@ -1437,6 +1465,11 @@ Result<DecodedSurface> decompress(const uint8_t* data, std::size_t size, const D
       if (outliers[i] && kept[i]) {
         kept[i] = 0;
         ++r.outlier_vertices;
+      }
+    for (std::size_t i = 0; i < std::min(v, gaps.size()); ++i)
+      if (gaps[i] && kept[i]) {
+        kept[i] = 0;
+        ++r.gap_vertices;
       }
     keepVertices(kept, out.surfels, out.mesh);
   }

@@ -675,7 +675,7 @@ struct DecompressArgs {
   std::string in, out, mesh_out;
   std::size_t max_bytes = 0;
   int level = -1;
-  bool keep_outliers = false;
+  bool keep_outliers = false, keep_gaps = false;
 };
 
 int runDecompress(const DecompressArgs& a, const OutputOptions& output) {
@@ -689,6 +689,7 @@ int runDecompress(const DecompressArgs& a, const OutputOptions& output) {
   if (a.max_bytes > 0) options.max_bytes = a.max_bytes;
   options.level = a.level;
   options.keep_outliers = a.keep_outliers;
+  options.keep_gaps = a.keep_gaps;
   sw::DecompressReport report;
   sw::Result<sw::DecodedSurface> decoded =
       sw::decompress(reinterpret_cast<const uint8_t*>(bytes->data()), bytes->size(), options, &report);
@@ -713,6 +714,7 @@ int runDecompress(const DecompressArgs& a, const OutputOptions& output) {
         .add("hole_mask_deferred", report.hole_mask_deferred)
         .add("outlier_vertices", report.outlier_vertices)
         .add("snapped_vertices", report.snapped_vertices)
+        .add("gap_vertices", report.gap_vertices)
         .add("stages", stagesJson(report.stages))
         .add("ms", ms)
         .add("peak_rss_mb", peakRssMegabytes());
@@ -1325,11 +1327,15 @@ int main(int argc, char** argv) {
   decompress->add_option("in", decomp.in, "Input .sfw")->required();
   decompress->add_option("out", decomp.out, "Output .ply: one surfel per grid vertex")->required();
   decompress->add_option("--max-bytes", decomp.max_bytes, "Decode only this prefix of the file")->check(CLI::PositiveNumber);
-  decompress->add_option("--level", decomp.level, "Output grid level (above the coded level: butterfly refinement)")
+  decompress->add_option("--level", decomp.level,
+                         "Output grid level (above the coded level: butterfly refinement, without the new vertices on edges "
+                         "that span a gap)")
       ->check(CLI::Range(0, 10));
   decompress->add_option("--mesh", decomp.mesh_out, "Also write the decoded surface as a triangle mesh .ply");
   decompress->add_flag("--keep-outliers", decomp.keep_outliers,
                        "Keep the vertices the file's outlier mask drops (the decoded vertices far off the input)");
+  decompress->add_flag("--keep-gaps", decomp.keep_gaps,
+                       "With --level above the coded level: keep the new vertices on edges that span a gap");
   output.addTo(decompress);
 
   ErrorArgs error_args;

@@ -155,6 +155,9 @@ struct DecompressOptions {
   std::size_t max_bytes = std::numeric_limits<std::size_t>::max();  // decode only this prefix of the file
   int level = -1;  // output grid level; above the coded level the surface is refined by butterfly subdivision
   bool keep_outliers = false;  // keep the vertices of the outlier mask (FORMAT.md §3.4)
+  // Refining a geometry-only file above its level: keep the new vertices on edges that span a gap
+  // (DecompressReport::gap_vertices), at the butterfly's positions.
+  bool keep_gaps = false;
 };
 
 struct DecompressReport {
@@ -180,6 +183,10 @@ struct DecompressReport {
   bool hole_mask_deferred = false;   // it is the deferred one (FORMAT.md §3.1), not one at the stream's start
   std::size_t outlier_vertices = 0;  // and by the outlier mask (not counting those the hole mask drops)
   std::size_t snapped_vertices = 0;  // refined vertices the snap mask puts on an edge end
+  // Refined above the coded level from a geometry-only file: new vertices dropped because their
+  // grid edge spans a gap (longer than twice the median edge of its level; its midpoint lies off
+  // the surface). Not counting those the masks drop.
+  std::size_t gap_vertices = 0;
   std::vector<StageTime> stages;
 };
 

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <filesystem>
 #include <limits>
 #include <string>
 #include <utility>
@@ -218,6 +219,41 @@ TEST(Codec, GeometryOnlyAndRefinedOutput) {
   const DecodedSurface coded = decoded(file);
   for (std::size_t i = 0; i < coded.surfels.size(); ++i)
     EXPECT_LT((fine->surfels.position[i] - coded.surfels.position[i]).norm(), 1e-9 * diagonal(blob()));
+  // The blob's map crushes nothing: no grid edge spans a gap.
+  DecompressReport report;
+  options.level = 6;
+  ASSERT_TRUE(decompress(file.data(), file.size(), options, &report).ok());
+  EXPECT_EQ(report.gap_vertices, 0u);
+}
+
+TEST(Codec, RefiningDropsTheNewVerticesOnEdgesThatSpanAGap) {
+  // The bunny's map crushes its ears: grid edges span them, and their new vertices lie off the
+  // surface. Dropped, the decoded-to-input D2 rises by dB; kept (keep_gaps), all are there.
+  const std::string path = std::string(SURFELWAVE_SHARED_DATA) + "/bunny/bunny.off";
+  if (!std::filesystem::exists(path)) GTEST_SKIP() << "no shared data at " << path;
+  Result<SurfelSet> bunny = loadSurfels(path);
+  ASSERT_TRUE(bunny.ok()) << bunny.status().toString();
+  CompressOptions compress_options;
+  compress_options.bits_per_surfel = 4.0;
+  compress_options.level_offset = -1;  // level 4: 2562 vertices for 3485 surfels
+  Result<std::vector<uint8_t>> file = compress(*bunny, compress_options);
+  ASSERT_TRUE(file.ok()) << file.status().toString();
+  DecompressOptions options;
+  options.level = 5;
+  DecompressReport dropped_report, kept_report;
+  Result<DecodedSurface> dropped = decompress(file->data(), file->size(), options, &dropped_report);
+  options.keep_gaps = true;
+  Result<DecodedSurface> kept = decompress(file->data(), file->size(), options, &kept_report);
+  ASSERT_TRUE(dropped.ok() && kept.ok());
+  EXPECT_EQ(kept_report.gap_vertices, 0u);
+  EXPECT_GT(dropped_report.gap_vertices, 100u);
+  EXPECT_LT(dropped_report.gap_vertices, kept->surfels.size() / 5);
+  EXPECT_EQ(dropped->surfels.size() + dropped_report.gap_vertices, kept->surfels.size());
+  Result<PointMetrics> with_gaps = pointMetrics(*bunny, kept->surfels);
+  Result<PointMetrics> without_gaps = pointMetrics(*bunny, dropped->surfels);
+  ASSERT_TRUE(with_gaps.ok() && without_gaps.ok());
+  EXPECT_GT(without_gaps->d2_psnr_test_to_ref, with_gaps->d2_psnr_test_to_ref + 3.0);
+  EXPECT_GT(without_gaps->d2_psnr, with_gaps->d2_psnr + 3.0);
 }
 
 // The blob with a cap cut away (z above 0.6 of its height): an open surface with one hole.
