@@ -176,6 +176,20 @@ def test_decompress_to_a_finer_level(cli_stream):
     assert len(finer["positions"]) > coded["surfels_out"]
 
 
+def test_refining_a_geometry_file_reports_its_gap_vertices(blob, tmp_path, cli):
+    # The blob's map crushes nothing: no new vertex spans a gap, and keep_gaps changes nothing.
+    data, _ = surfelwave.compress(blob, bytes=500, color=False, level_offset=0)
+    (tmp_path / "g.sfw").write_bytes(data)
+    dropped, report = surfelwave.decompress(data, level=6)
+    kept, kept_report = surfelwave.decompress(data, level=6, keep_gaps=True)
+    assert report["gap_vertices"] == kept_report["gap_vertices"] == 0
+    np.testing.assert_array_equal(dropped["positions"], kept["positions"])
+    for flags in ([], ["--keep-gaps"]):
+        cli_report = cli("decompress", tmp_path / "g.sfw", tmp_path / "g.ply", "--level", 6, *flags, "--json",
+                         json_output=True)
+        assert cli_report["gap_vertices"] == 0 and cli_report["surfels_out"] == len(dropped["positions"])
+
+
 def test_damaged_streams_raise_error_with_the_right_code(cli_stream):
     data = bytearray(cli_stream[0].read_bytes())
     with pytest.raises(surfelwave.Error) as e:
