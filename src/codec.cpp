@@ -93,7 +93,8 @@ void butterflyRefine(const Icosphere& sphere, int from, Eigen::MatrixXd& signal,
       for (std::size_t k = 0; k < stencils.size(); ++k)
         length[k] = (signal.block<1, 3>(stencils[k].v0, 0) - signal.block<1, 3>(stencils[k].v1, 0)).norm();
       std::nth_element(length.begin(), length.begin() + std::ptrdiff_t(length.size() / 2), length.end());
-      longest = kGapFactor * length[length.size() / 2];
+      const double median = length[length.size() / 2];
+      if (median > 0.0) longest = kGapFactor * median;  // else a degenerate grid: no edge is a gap
     }
 #pragma omp parallel for schedule(static)
     for (std::ptrdiff_t k = 0; k < std::ptrdiff_t(stencils.size()); ++k) {
