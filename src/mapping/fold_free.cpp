@@ -1557,10 +1557,15 @@ Result<SpherePoints> foldFreeMap(const SurfelSet& surfels, const SurfelGraph& gr
   std::vector<uint32_t> all(n);
   std::iota(all.begin(), all.end(), 0u);
 
-  // Step 2 on every point, then the scale and the map minimise the relative stress jointly:
-  // the scale is refitted to the relaxed map (closed form) and the map relaxed again, while the
-  // scale moves by more than kScaleRefitTolerance.
-  auto relaxAndRefit = [&](SpherePoints& x, const std::string& prefix) {
+  // Step 2 on every point (when x has no folded or degenerate surfel), then the scale and the map
+  // minimise the relative stress jointly: the scale is refitted to the relaxed map (closed form)
+  // and the map relaxed again, while the scale moves by more than kScaleRefitTolerance.
+  auto relaxAndRefit = [&](SpherePoints& x, const std::string& prefix, double progress) {
+    objective.setFree(all);
+    objective.setPenalty(Penalty::kBarrier);
+    objective.energy(x);
+    if (!(objective.minQ() > 0.0)) return;
+    announce("relaxing", n, progress);
     minimizer.run(objective, x, iterations, options.relax_stop, [] { return false; });
     log((prefix + "relaxed").c_str(), x);
     for (int round = 0; options.refit_scale && round < kScaleRefits; ++round) {
@@ -1702,13 +1707,7 @@ Result<SpherePoints> foldFreeMap(const SurfelSet& surfels, const SurfelGraph& gr
     log(first ? "centred" : "rebuilt-centred", x);
     const RepairOutcome outcome = repairFolds(maps, objective, minimizer, x, repair_iterations, max_local, options.relax_stop);
     if (outcome.freed > 0) log(first ? "repaired" : "rebuilt-repaired", x);
-    objective.setFree(all);
-    objective.setPenalty(Penalty::kBarrier);
-    objective.energy(x);
-    if (objective.minQ() > 0.0) {
-      announce("relaxing", n, 0.1);
-      relaxAndRefit(x, first ? "" : "rebuilt-");
-    }
+    relaxAndRefit(x, first ? "" : "rebuilt-", 0.1);
     return x;
   };
 
@@ -1734,15 +1733,7 @@ Result<SpherePoints> foldFreeMap(const SurfelSet& surfels, const SurfelGraph& gr
       if (!built.ok()) return built.status();
       sphere = std::move(*built);
     } else {
-      if (options.refit_scale) {
-        objective.setFree(all);
-        objective.setPenalty(Penalty::kBarrier);
-        objective.energy(sphere);
-        if (objective.minQ() > 0.0) {
-          announce("relaxing", n, 0.5);
-          relaxAndRefit(sphere, "");
-        }
-      }
+      if (options.refit_scale) relaxAndRefit(sphere, "", 0.5);
       if (flipped) mirror(sphere);
     }
   }
