@@ -38,13 +38,23 @@ double colourPsnr(double mse) {
   return std::min(kPsnrCap, 10.0 * std::log10(1.0 / mse));
 }
 
-// A → B over the points of `a`; `b_normal` empty means "no normals" (D2 = D1), colours are used
-// when both are non-empty. `nearest` (optional): each point's nearest point of b, already found.
+// Each point's nearest point of the tree's set.
+std::vector<uint32_t> nearestOf(const std::vector<Eigen::Vector3d>& points, const PointKdTree& tree) {
+  std::vector<uint32_t> nearest(points.size());
+#pragma omp parallel for schedule(static)
+  for (std::size_t i = 0; i < points.size(); ++i) {
+    double dist2 = 0.0;
+    tree.knn(points[i], 1, &nearest[i], &dist2);
+  }
+  return nearest;
+}
+
+// A → B over the points of `a`, `nearest` the nearest point of b to each; `b_normal` empty means
+// "no normals" (D2 = D1), colours are used when both are non-empty.
 DirectedPointMetrics directedMetrics(const std::vector<Eigen::Vector3d>& a, const std::vector<Eigen::Vector3f>& a_color,
-                                     const PointKdTree& b_tree, const std::vector<Eigen::Vector3d>& b,
+                                     const std::vector<uint32_t>& nearest, const std::vector<Eigen::Vector3d>& b,
                                      const std::vector<Eigen::Vector3d>& b_normal,
-                                     const std::vector<Eigen::Vector3f>& b_color,
-                                     const std::vector<uint32_t>* nearest = nullptr) {
+                                     const std::vector<Eigen::Vector3f>& b_color) {
   const std::size_t n = a.size();
   const bool colour = !a_color.empty() && !b_color.empty();
   const std::size_t blocks = (n + kBlock - 1) / kBlock;
@@ -55,13 +65,7 @@ DirectedPointMetrics directedMetrics(const std::vector<Eigen::Vector3d>& a, cons
     BlockSums s;
     const std::size_t begin = static_cast<std::size_t>(blk) * kBlock, end = std::min(n, begin + kBlock);
     for (std::size_t i = begin; i < end; ++i) {
-      uint32_t j = 0;
-      if (nearest) {
-        j = (*nearest)[i];
-      } else {
-        double dist2 = 0.0;
-        b_tree.knn(a[i], 1, &j, &dist2);
-      }
+      const uint32_t j = nearest[i];
       const Eigen::Vector3d d = a[i] - b[j];
       const double e1 = d.squaredNorm();
       double e2 = e1;
@@ -190,15 +194,8 @@ Result<PointMetrics> PointMetricsReference::against(const SurfelSet& test, D2Nor
   m.reference_normals = r.normal_source;
   std::vector<Eigen::Vector3d> test_storage;
   const std::vector<Eigen::Vector3d>* test_normals = nullptr;
-  const PointKdTree test_tree(test.position);
-  // Each reference point's nearest test point: the normal transfer and D2 of reference → test
-  // both need it.
-  std::vector<uint32_t> nearest_test(reference.size());
-#pragma omp parallel for schedule(static)
-  for (std::size_t i = 0; i < reference.size(); ++i) {
-    double dist2 = 0.0;
-    test_tree.knn(reference.position[i], 1, &nearest_test[i], &dist2);
-  }
+  // Each reference point's nearest test point serves the normal transfer and D2 of reference → test.
+  const std::vector<uint32_t> nearest_test = nearestOf(reference.position, PointKdTree(test.position));
   if (normals == D2Normals::kOwn || r.normal_source == NormalSource::kNone) {
     Result<NormalSource> test_source = normalsFor(test, test_storage, test_normals);
     if (!test_source.ok()) return test_source.status();
@@ -208,10 +205,10 @@ Result<PointMetrics> PointMetricsReference::against(const SurfelSet& test, D2Nor
     test_normals = &test_storage;
     m.test_normals = NormalSource::kTransferred;
   }
-  m.ref_to_test = directedMetrics(reference.position, reference.color, test_tree, test.position, *test_normals,
-                                  test.color, &nearest_test);
-  m.test_to_ref =
-      directedMetrics(test.position, test.color, *r.tree, reference.position, *r.normals, reference.color);
+  m.ref_to_test =
+      directedMetrics(reference.position, reference.color, nearest_test, test.position, *test_normals, test.color);
+  m.test_to_ref = directedMetrics(test.position, test.color, nearestOf(test.position, *r.tree), reference.position,
+                                  *r.normals, reference.color);
 
   const DirectedPointMetrics &a = m.ref_to_test, &b = m.test_to_ref;
   m.d1_psnr = geometryPsnr(std::max(a.d1_mse, b.d1_mse), m.peak);
