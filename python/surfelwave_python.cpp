@@ -504,7 +504,7 @@ py::tuple pyCompress(py::object surfels, py::object positions, py::object normal
 }
 
 py::tuple pyDecompress(py::buffer data, std::optional<std::size_t> max_bytes, std::optional<int> level,
-                       bool keep_outliers, bool keep_gaps, std::optional<int> threads) {
+                       bool keep_outliers, bool keep_gaps, bool mesh_splats, std::optional<int> threads) {
   checkThreads(threads);
   const auto start = std::chrono::steady_clock::now();
   const py::buffer_info info = data.request();
@@ -523,6 +523,7 @@ py::tuple pyDecompress(py::buffer data, std::optional<std::size_t> max_bytes, st
   }
   options.keep_outliers = keep_outliers;
   options.keep_gaps = keep_gaps;
+  options.mesh_splats = mesh_splats;
   sw::DecompressReport report;
   sw::DecodedSurface decoded;
   {
@@ -881,15 +882,17 @@ Raises surfelwave.Error: invalid_argument (fewer than 32 surfels), disconnected,
 Cost: dominated by the spherical map, O(refs * N log N); seconds for 10^4 surfels.)");
 
   m.def("decompress", &pyDecompress, "data"_a, py::kw_only(), "max_bytes"_a = py::none(), "level"_a = py::none(),
-        "keep_outliers"_a = false, "keep_gaps"_a = false, "threads"_a = py::none(),
-        R"(decompress(data, *, max_bytes=None, level=None, keep_outliers=False, keep_gaps=False, threads=None) -> (dict, dict)
+        "keep_outliers"_a = false, "keep_gaps"_a = false, "mesh_splats"_a = false, "threads"_a = py::none(),
+        R"(decompress(data, *, max_bytes=None, level=None, keep_outliers=False, keep_gaps=False, mesh_splats=False, threads=None) -> (dict, dict)
 
 Decodes a .sfw stream or any prefix of one (max_bytes: decode only that many bytes; a shorter prefix
 gives a coarser surface). Gives one surfel per kept grid vertex: positions, normals, radii, colors if
 coded, and "faces", the grid triangles among them (outward). level: the output grid level; above the
 coded one the surface is refined by butterfly subdivision, without the new vertices on edges that span
 a gap (longer than twice the median; keep_gaps=True keeps them). keep_outliers: keep the vertices the file's
-outlier mask drops (decoded vertices far off the input). The report has the keys of
+outlier mask drops (decoded vertices far off the input). Normals are fitted to the nearest decoded points
+and radii are at most the distance to the sixth nearest; mesh_splats=True takes both from the grid mesh
+alone. The report has the keys of
 `decompress --json` (surfels_out, surfels_in, coded_level, level, bytes_read, truncated, masks_cut,
 complete, planes_completed, trimmed_vertices, hole_mask_level, hole_mask_deferred, outlier_vertices, snapped_vertices, gap_vertices, stages, ms). Memory-safe on any bytes: a damaged stream raises
 surfelwave.Error (corrupt_stream, truncated, newer_version, ...). Cost: O(grid vertices).)");

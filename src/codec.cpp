@@ -1454,7 +1454,6 @@ Result<DecodedSurface> decompress(const uint8_t* data, std::size_t size, const D
   Result<SurfelSet> surfels = meshToSurfels(out.mesh);
   if (!surfels.ok()) return surfels.status();
   out.surfels = std::move(*surfels);
-  capRadii(out.surfels.radius);
   const bool any_gap = std::find(gaps.begin(), gaps.end(), uint8_t(1)) != gaps.end();
   if (!trimmed.empty() || !outliers.empty() || any_gap) {
     // Normals and radii come from the whole grid mesh; then the trimmed vertices, the outliers
@@ -1474,6 +1473,11 @@ Result<DecodedSurface> decompress(const uint8_t* data, std::size_t size, const D
       }
     keepVertices(kept, out.surfels, out.mesh);
   }
+  if (!options.mesh_splats) {
+    clock.begin("splats", 0.9);
+    if (Status s = fitSplatsToNeighbours(out.surfels); !s.ok()) return s;
+  }
+  capRadii(out.surfels.radius);
   clock.finish();
   return out;
 }

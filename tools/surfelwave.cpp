@@ -675,7 +675,7 @@ struct DecompressArgs {
   std::string in, out, mesh_out;
   std::size_t max_bytes = 0;
   int level = -1;
-  bool keep_outliers = false, keep_gaps = false;
+  bool keep_outliers = false, keep_gaps = false, mesh_splats = false;
 };
 
 int runDecompress(const DecompressArgs& a, const OutputOptions& output) {
@@ -690,6 +690,7 @@ int runDecompress(const DecompressArgs& a, const OutputOptions& output) {
   options.level = a.level;
   options.keep_outliers = a.keep_outliers;
   options.keep_gaps = a.keep_gaps;
+  options.mesh_splats = a.mesh_splats;
   sw::DecompressReport report;
   sw::Result<sw::DecodedSurface> decoded =
       sw::decompress(reinterpret_cast<const uint8_t*>(bytes->data()), bytes->size(), options, &report);
@@ -1336,6 +1337,8 @@ int main(int argc, char** argv) {
                        "Keep the vertices the file's outlier mask drops (the decoded vertices far off the input)");
   decompress->add_flag("--keep-gaps", decomp.keep_gaps,
                        "With --level above the coded level: keep the new vertices on edges that span a gap");
+  decompress->add_flag("--mesh-splats", decomp.mesh_splats,
+                       "Normals and radii from the grid mesh alone (default: fitted to the nearest decoded points)");
   output.addTo(decompress);
 
   ErrorArgs error_args;

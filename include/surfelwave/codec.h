@@ -158,6 +158,10 @@ struct DecompressOptions {
   // Refining a geometry-only file above its level: keep the new vertices on edges that span a gap
   // (DecompressReport::gap_vertices), at the butterfly's positions.
   bool keep_gaps = false;
+  // Normals and radii as the grid mesh gives them (normal of the incident triangles, radius from the
+  // longest incident edge). Default: fitted to the nearest decoded points (fitSplatsToNeighbours),
+  // so that triangles spanning a crushed part do not stand splats edge-on or over the surface.
+  bool mesh_splats = false;
 };
 
 struct DecompressReport {

@@ -51,6 +51,15 @@ struct RadiusOptions {
 };
 Status estimateRadii(SurfelSet& surfels, const RadiusOptions& options = {});
 
+struct SplatFitOptions {
+  int normal_neighbours = 8;  // k of the PCA neighbourhood, the surfel itself included
+  int radius_neighbour = 6;   // the radius is at most the distance to the k-th nearest other surfel
+};
+// For surfels made from the vertices of a mesh whose triangles may span gaps (a decoded grid):
+// each normal becomes the PCA normal of the nearest surfels, on the side of the normal it had,
+// and each radius at most the distance to the radius_neighbour-th nearest other surfel.
+Status fitSplatsToNeighbours(SurfelSet& surfels, const SplatFitOptions& options = {});
+
 // Fills normals and radii when absent; appends "normal" / "radius" to report->estimated.
 Status completeAttributes(SurfelSet& surfels, ReadReport* report = nullptr);
 

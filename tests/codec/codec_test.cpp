@@ -256,6 +256,41 @@ TEST(Codec, RefiningDropsTheNewVerticesOnEdgesThatSpanAGap) {
   EXPECT_GT(without_gaps->d2_psnr, with_gaps->d2_psnr + 3.0);
 }
 
+TEST(Codec, DecodedSplatsFollowTheSurfaceWhereGridTrianglesSpanACrushedPart) {
+  // The bunny's map crushes its ears: there the grid triangles join points across the ear, and
+  // their normals stand across the surface. Fitted to the nearest decoded points (the default),
+  // the normals agree with the input's; the positions are the same either way.
+  const std::string path = std::string(SURFELWAVE_SHARED_DATA) + "/bunny/bunny.off";
+  if (!std::filesystem::exists(path)) GTEST_SKIP() << "no shared data at " << path;
+  Result<SurfelSet> bunny = loadSurfels(path);
+  ASSERT_TRUE(bunny.ok()) << bunny.status().toString();
+  CompressOptions compress_options;
+  compress_options.bits_per_surfel = 4.0;
+  Result<std::vector<uint8_t>> file = compress(*bunny, compress_options);
+  ASSERT_TRUE(file.ok()) << file.status().toString();
+  DecompressOptions options;
+  Result<DecodedSurface> fitted = decompress(file->data(), file->size(), options);
+  options.mesh_splats = true;
+  Result<DecodedSurface> meshed = decompress(file->data(), file->size(), options);
+  ASSERT_TRUE(fitted.ok() && meshed.ok());
+  ASSERT_EQ(fitted->surfels.position, meshed->surfels.position);
+  // The fraction of decoded surfels whose normal is more than 30 degrees off the nearest input
+  // surfel's.
+  auto misaligned = [&](const SurfelSet& decoded) {
+    std::size_t off = 0, k = 0;
+    forEachNearest(decoded, *bunny, [&](const Eigen::Vector3d&, uint32_t index) {
+      if (std::abs(decoded.normal[k++].dot(bunny->normal[index])) < std::cos(M_PI / 6.0)) ++off;
+    });
+    return double(off) / double(decoded.size());
+  };
+  const double fitted_off = misaligned(fitted->surfels), meshed_off = misaligned(meshed->surfels);
+  EXPECT_LT(fitted_off, 0.6 * meshed_off) << fitted_off << " against " << meshed_off;
+  for (std::size_t i = 0; i < fitted->surfels.size(); ++i) {
+    EXPECT_GE(fitted->surfels.normal[i].dot(meshed->surfels.normal[i]), 0.0) << i;  // on the mesh normal's side
+    EXPECT_LE(fitted->surfels.radius[i], meshed->surfels.radius[i]) << i;
+  }
+}
+
 // The blob with a cap cut away (z above 0.6 of its height): an open surface with one hole.
 SurfelSet openBlob() {
   const SurfelSet& closed = blob();

@@ -205,5 +205,49 @@ TEST(Radii, LoadSurfelsFromSharedModels) {
   EXPECT_EQ(missing.status().code(), ErrorCode::kFileNotFound);
 }
 
+TEST(Splats, APlaneTakesItsOwnNormalOnTheSideGivenAndRadiiAtMostTheSixthNeighbour) {
+  const double h = 0.3;
+  const int n = 12;
+  SurfelSet s = squareGrid(n, h, Eigen::Vector3d(1, 2, 3));
+  // Normals across the plane, as a triangle spanning a gap gives them, on either side; radii
+  // far too large (a gap's) or small.
+  for (std::size_t i = 0; i < s.size(); ++i) {
+    s.normal.push_back(i % 3 == 0 ? Eigen::Vector3d(0.9, 0.3, -0.2).normalized() : Eigen::Vector3d(-0.5, 0.8, 0.1).normalized());
+    s.radius.push_back(i % 2 == 0 ? 10.0 : 0.1);
+  }
+  ASSERT_TRUE(fitSplatsToNeighbours(s).ok());
+  for (int j = 0; j < n; ++j)
+    for (int i = 0; i < n; ++i) {
+      const std::size_t k = std::size_t(j * n + i);
+      const double side = k % 3 == 0 ? -1.0 : 1.0;
+      EXPECT_NEAR(s.normal[k].x(), 0.0, 1e-12) << i << "," << j;
+      EXPECT_NEAR(s.normal[k].y(), 0.0, 1e-12) << i << "," << j;
+      EXPECT_NEAR(s.normal[k].z(), side, 1e-12) << i << "," << j;
+      const bool edge_i = i == 0 || i == n - 1, edge_j = j == 0 || j == n - 1;
+      const double sixth = edge_i && edge_j ? h * std::sqrt(5.0) : (edge_i || edge_j ? 2 * h : h * std::sqrt(2.0));
+      EXPECT_NEAR(s.radius[k], k % 2 == 0 ? sixth : 0.1, 1e-12) << i << "," << j;
+    }
+}
+
+TEST(Splats, NeighboursOnALineKeepTheGivenNormal) {
+  SurfelSet s;
+  for (int i = 0; i < 10; ++i) {
+    s.position.push_back(Eigen::Vector3d(0.5 * i, 0.0, 1.0));
+    s.normal.push_back(Eigen::Vector3d(0.0, 0.6, 0.8));
+    s.radius.push_back(5.0);
+  }
+  ASSERT_TRUE(fitSplatsToNeighbours(s).ok());
+  for (int i = 0; i < 10; ++i) {
+    EXPECT_EQ(s.normal[std::size_t(i)], Eigen::Vector3d(0.0, 0.6, 0.8));
+    EXPECT_LT(s.radius[std::size_t(i)], 5.0);  // the sixth neighbour along the line is at most 4.5 away
+  }
+  SurfelSet bare;
+  bare.position = s.position;
+  EXPECT_EQ(fitSplatsToNeighbours(bare).code(), ErrorCode::kInvalidArgument);
+  SplatFitOptions too_few;
+  too_few.normal_neighbours = 2;
+  EXPECT_EQ(fitSplatsToNeighbours(s, too_few).code(), ErrorCode::kInvalidArgument);
+}
+
 }  // namespace
 }  // namespace surfelwave

@@ -190,6 +190,19 @@ def test_refining_a_geometry_file_reports_its_gap_vertices(blob, tmp_path, cli):
         assert cli_report["gap_vertices"] == 0 and cli_report["surfels_out"] == len(dropped["positions"])
 
 
+def test_decoded_splats_are_fitted_to_the_nearest_points_or_taken_from_the_mesh(cli_stream, tmp_path, cli):
+    data = cli_stream[0].read_bytes()
+    fitted, _ = surfelwave.decompress(data)
+    meshed, _ = surfelwave.decompress(data, mesh_splats=True)
+    np.testing.assert_array_equal(fitted["positions"], meshed["positions"])
+    dots = (np.asarray(fitted["normals"]) * np.asarray(meshed["normals"])).sum(axis=1)
+    assert dots.min() >= 0.0 and dots.mean() > 0.99  # the same side; on the smooth blob nearly the same
+    # On the blob's even grid every longest edge / sqrt(3) is below the sixth neighbour's distance.
+    np.testing.assert_array_equal(fitted["radii"], meshed["radii"])
+    cli("decompress", cli_stream[0], tmp_path / "m.ply", "--mesh-splats")
+    np.testing.assert_allclose(surfelwave.read(tmp_path / "m.ply")["normals"], meshed["normals"], atol=1e-6)
+
+
 def test_damaged_streams_raise_error_with_the_right_code(cli_stream):
     data = bytearray(cli_stream[0].read_bytes())
     with pytest.raises(surfelwave.Error) as e:
