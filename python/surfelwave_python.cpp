@@ -396,8 +396,8 @@ py::tuple pyCompress(py::object surfels, py::object positions, py::object normal
                      std::optional<double> bpp, std::optional<std::size_t> bytes, std::optional<double> max_error,
                      bool color, bool joint_color, double color_weight, std::optional<double> color_share,
                      double color_importance, std::optional<int> color_level_offset, std::optional<double> snap_plane, std::size_t refs, std::optional<int> level_offset, bool trim_holes,
-                     bool drop_outliers, bool allow_folds, const std::string& frames, double area_warp, py::object sphere,
-                     std::optional<int> threads) {
+                     bool drop_outliers, bool refine_hint, bool allow_folds, const std::string& frames, double area_warp,
+                     py::object sphere, std::optional<int> threads) {
   checkThreads(threads);
   const auto start = std::chrono::steady_clock::now();
   sw::SurfelSet s;
@@ -441,6 +441,7 @@ py::tuple pyCompress(py::object surfels, py::object positions, py::object normal
   options.mapping.references = refs;
   options.trim_holes = trim_holes;
   options.drop_outliers = drop_outliers;
+  options.refine_hint = refine_hint;
   options.allow_folds = allow_folds;
   if (!(area_warp >= 0.0 && area_warp <= 1.0)) throw py::value_error("area_warp must be 0..1 (radians)");
   options.area_warp = area_warp;
@@ -482,6 +483,7 @@ py::tuple pyCompress(py::object surfels, py::object positions, py::object normal
   r["outlier_vertices"] = report.outlier_vertices;
   r["outlier_mask_bytes"] = report.outlier_mask_bytes;
   r["level_trials"] = report.level_trials;
+  r["refine"] = report.refine;
   r["split_color"] = report.split_color;
   if (report.split_color) {
     r["color_share"] = number(report.color_share);
@@ -851,9 +853,9 @@ Cost: O(resolution^2 + count log count).)");
         "normals"_a = py::none(), "colors"_a = py::none(), "radii"_a = py::none(), "bpp"_a = py::none(),
         "bytes"_a = py::none(), "max_error"_a = py::none(), "color"_a = true, "joint_color"_a = false, "color_weight"_a = 0.1,
         "color_share"_a = py::none(), "color_importance"_a = 0.01, "color_level_offset"_a = py::none(), "snap_plane"_a = py::none(), "refs"_a = 100,
-        "level_offset"_a = py::none(), "trim_holes"_a = true, "drop_outliers"_a = true, "allow_folds"_a = false, "frames"_a = "auto",
+        "level_offset"_a = py::none(), "trim_holes"_a = true, "drop_outliers"_a = true, "refine_hint"_a = true, "allow_folds"_a = false, "frames"_a = "auto",
         "area_warp"_a = 0.2, "sphere"_a = py::none(), "threads"_a = py::none(),
-        R"(compress(surfels=None, *, positions=None, normals=None, colors=None, radii=None, bpp=None, bytes=None, max_error=None, color=True, joint_color=False, color_weight=0.1, color_share=None, color_importance=0.01, color_level_offset=None, snap_plane=None, refs=100, level_offset=None, trim_holes=True, drop_outliers=True, allow_folds=False, frames="auto", area_warp=0.2, sphere=None, threads=None) -> (bytes, dict)
+        R"(compress(surfels=None, *, positions=None, normals=None, colors=None, radii=None, bpp=None, bytes=None, max_error=None, color=True, joint_color=False, color_weight=0.1, color_share=None, color_importance=0.01, color_level_offset=None, snap_plane=None, refs=100, level_offset=None, trim_holes=True, drop_outliers=True, refine_hint=True, allow_folds=False, frames="auto", area_warp=0.2, sphere=None, threads=None) -> (bytes, dict)
 
 Compresses one connected genus-0 surface to a .sfw stream, byte for byte what `surfelwave compress`
 writes for the same surfels and options (the CLI flag of each option: --bpp, --bytes, --max-error,

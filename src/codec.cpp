@@ -399,7 +399,23 @@ struct Prepared {
   SphereMap map;                          // the map the file is coded on
   std::vector<Eigen::Vector3d> unwarped;  // when map is area-warped: the map before the warp
   std::optional<PointMetricsReference> metrics;  // of `work`, for every D2 the encoder measures
+  std::optional<MlsReference> mls;               // of `work`, for the E_RMS of the level search's scores
 };
+
+// The level search's score of a decoded surface: 2 ln E_RMS + ln D2 MSE, the geometric mean of
+// the paper's measure and pc_error's, so that a dB of either counts the same (lower is better).
+Result<double> surfaceScore(Prepared& prepared, const SurfelSet& decoded) {
+  if (!prepared.mls) {
+    Result<MlsReference> reference = MlsReference::prepare(prepared.work);
+    if (!reference.ok()) return reference.status();
+    prepared.mls = std::move(*reference);
+  }
+  Result<MlsError> e = prepared.mls->against(decoded);
+  if (!e.ok()) return e.status();
+  Result<PointMetrics> m = prepared.metrics->against(decoded);
+  if (!m.ok()) return m.status();
+  return 2.0 * std::log(std::max(e->e_rms, 1e-150)) + std::log(std::max(symmetricD2(*m), 1e-300));
+}
 
 // The file on the level-`level` grid: every stage from the resampling on. `r` keeps what the
 // earlier stages reported.
@@ -985,6 +1001,7 @@ struct LevelChoice {
   int level = 0;
   std::vector<uint8_t> file;  // empty: code the file at `level`
   CompressReport report;
+  double score = 0.0;         // of the level's trial file (surfaceScore)
 };
 Result<LevelChoice> chooseLevel(Prepared& prepared, const CompressOptions& options, std::size_t limit,
                                 CompressReport& r) {
@@ -1001,8 +1018,6 @@ Result<LevelChoice> chooseLevel(Prepared& prepared, const CompressOptions& optio
     geometry.bytes = containerHeaderSize(3) + std::size_t(double(limit > header ? limit - header : 0) * (1.0 - share));
   }
   const int base = gridLevelFor(n, 0);
-  Result<MlsReference> reference = MlsReference::prepare(work);
-  if (!reference.ok()) return reference.status();
   LevelChoice best;
   double best_score = std::numeric_limits<double>::infinity();
   // Scores `level` and keeps it if it is the best so far. A level other than the base that
@@ -1016,14 +1031,11 @@ Result<LevelChoice> chooseLevel(Prepared& prepared, const CompressOptions& optio
     ++r.level_trials;
     Result<DecodedSurface> decoded = decompress(file->data(), file->size());
     if (!decoded.ok()) return decoded.status();
-    Result<MlsError> e = reference->against(decoded->surfels);
-    if (!e.ok()) return e.status();
-    Result<PointMetrics> m = prepared.metrics->against(decoded->surfels);
-    if (!m.ok()) return m.status();
-    const double d2 = std::max(symmetricD2(*m), 1e-300);
-    const double score = 2.0 * std::log(std::max(e->e_rms, 1e-150)) + std::log(d2);
-    if (score < best_score) {
-      best_score = score;
+    Result<double> score = surfaceScore(prepared, decoded->surfels);
+    if (!score.ok()) return score.status();
+    if (*score < best_score) {
+      best_score = *score;
+      best.score = *score;
       best.level = level;
       best.file = split ? std::vector<uint8_t>{} : std::move(*file);
       best.report = std::move(report);
@@ -1062,6 +1074,28 @@ Result<LevelChoice> chooseLevel(Prepared& prepared, const CompressOptions& optio
     if (Status s = tryOtherMap(best.level); !s.ok()) return s;
   }
   return best;
+}
+
+// The refinement hint (CompressOptions::refine_hint): decodes the geometry-only `file` of level
+// `level` (level-search score `coded_score`) one level finer and, where that surface scores lower,
+// sets the header's kFlagRefine. The masks and coefficients are unchanged.
+Status chooseRefinement(Prepared& prepared, int level, double coded_score, std::vector<uint8_t>& file,
+                        CompressReport& r) {
+  DecompressOptions finer;
+  finer.level = level + 1;
+  Result<DecodedSurface> refined = decompress(file.data(), file.size(), finer);
+  if (!refined.ok()) return refined.status();
+  Result<double> score = surfaceScore(prepared, refined->surfels);
+  if (!score.ok()) return score.status();
+  if (!(*score < coded_score)) return Status();
+  Result<ContainerView> view = readContainer(file.data(), file.size());
+  if (!view.ok()) return view.status();
+  ContainerHeader header = view->header;
+  header.minor = kFormatMinor;
+  header.flags |= kFlagRefine;
+  file = writeContainer(header, view->stream, view->stream_available);
+  r.refine = true;
+  return Status();
 }
 
 }  // namespace
@@ -1151,8 +1185,16 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
       r = std::move(choice->report);
       r.stages = std::move(stages);
       r.level_trials = trials;
+      std::vector<uint8_t> file = std::move(choice->file);
+      if (options.refine_hint && r.channels == 3 && level < kMaxLevel &&
+          Icosphere::vertexCount(level + 1) <= kMaxTrialVertices) {
+        StageClock refine_clock(r.stages, options.progress);
+        refine_clock.begin("refine hint", 0.98);
+        if (Status s = chooseRefinement(prepared, level, choice->score, file, r); !s.ok()) return s;
+        refine_clock.finish();
+      }
       if (options.progress) options.progress("done", 1.0);
-      return std::move(choice->file);
+      return file;
     }
   }
   prepared.unwarped = {};
@@ -1370,7 +1412,8 @@ Result<DecodedSurface> decompress(const uint8_t* data, std::size_t size, const D
   } else if (Status masks = readLaterMasks(stream, stream_size); !masks.ok()) {
     return masks;
   }
-  const int level = options.level < 0 ? std::max(coded_level, color_level) : options.level;
+  const int level = options.level >= 0 ? options.level
+                    : std::min(std::max(coded_level, color_level) + ((header.flags & kFlagRefine) ? 1 : 0), kMaxLevel);
   if (level > kMaxLevel)
     return Status(ErrorCode::kInvalidArgument, "decompress: level " + std::to_string(level) + " exceeds " +
                                                    std::to_string(kMaxLevel));

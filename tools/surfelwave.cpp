@@ -533,6 +533,7 @@ struct CompressArgs {
   std::string level_offset = "auto";  // or an integer
   bool no_trim = false;
   bool keep_outliers = false;
+  bool no_refine = false;
   bool allow_folds = false;
   bool xyz_details = false, local_frames = false;
   double area_warp = 0.2;
@@ -585,6 +586,7 @@ sw::Result<std::vector<uint8_t>> compressToFile(const CompressArgs& a, const sw:
   options.mapping.references = a.refs;
   options.trim_holes = !a.no_trim;
   options.drop_outliers = !a.keep_outliers;
+  options.refine_hint = !a.no_refine;
   options.allow_folds = a.allow_folds;
   options.area_warp = a.area_warp;
   options.frames = a.xyz_details     ? sw::DetailFrames::kXyz
@@ -623,6 +625,7 @@ int runCompress(const CompressArgs& a) {
     j.add("surfels_in", report.surfels_in)
         .add("level", report.level)
         .add("level_trials", report.level_trials)
+        .add("refine", report.refine)
         .add("grid_vertices", report.grid_vertices)
         .add("channels", report.channels)
         .add("bytes", report.bytes)
@@ -878,10 +881,10 @@ std::string batchOptionsKey(const CompressArgs& a) {
   std::snprintf(key, sizeof key,
                 "bpp=%.15g bytes=%zu refs=%zu color_weight=%.15g color=%d joint_color=%d color_share=%.15g "
                 "color_importance=%.15g color_level_offset=%s snap_plane=%s level_offset=%s trim=%d outliers=%d allow_folds=%d "
-                "area_warp=%.15g",
+                "area_warp=%.15g refine=%d",
                 a.bpp, a.bytes, a.refs, a.color_weight, !a.no_color, a.joint_color, a.color_share, a.color_importance,
                 a.color_level_offset.c_str(), a.snap_plane.c_str(), a.level_offset.c_str(), !a.no_trim, !a.keep_outliers, a.allow_folds,
-                a.area_warp);
+                a.area_warp, !a.no_refine);
   return key;
 }
 
@@ -1210,6 +1213,9 @@ std::pair<CLI::Option*, CLI::Option*> addCodecFlags(CLI::App* command, CompressA
   command->add_flag("--no-trim", args.no_trim, "Keep the grid over the input's holes (no hole mask)");
   command->add_flag("--keep-outliers", args.keep_outliers,
                     "Send no outlier mask: the decoder keeps the decoded vertices that lie far off the input");
+  command->add_flag("--no-refine", args.no_refine,
+                    "Never ask the decoder to refine one level (default: asked where the refined geometry-only surface "
+                    "scores better)");
   command
       ->add_option("--area-warp", args.area_warp,
                    "Warp the map before resampling so that the surface area per sphere area evens out over up to "

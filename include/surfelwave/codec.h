@@ -78,6 +78,11 @@ struct CompressOptions {
   // mask of at most 1/32 of the budget), codes the file again with the mask and keeps that file
   // only where its distortion (D2, plus the weighted Y MSE with split colour) is lower.
   bool drop_outliers = true;
+  // The refinement hint (format 1.8, a departure from the paper): with the automatic level, a
+  // geometry-only file is decoded at its level and one level finer (butterfly refinement without
+  // the gap vertices), and where the finer surface has the lower level-search score the file says
+  // so, and the reference decoder outputs that level by default (DecompressOptions::level).
+  bool refine_hint = true;
   // A map that stays folded on more than 1 % of the surfels (the surface is probably not genus 0)
   // is refused with kNotGenusZero; this codes it anyway.
   bool allow_folds = false;
@@ -135,6 +140,7 @@ struct CompressReport {
   std::size_t geometry_stream_bytes = 0; // bytes of each stream in the file
   std::size_t color_stream_bytes = 0;
   int level_trials = 0;                  // grid levels tried by the automatic level choice
+  bool refine = false;                   // the file asks for one level of refinement (refine_hint)
   int split_trials = 0;                  // shares tried by the automatic split
   double split_distortion = 0.0;         // D of the chosen share (automatic split only)
   double geometry_d2_loss_db = 0.0;      // colour grid finer than the geometry's: how far the
@@ -153,7 +159,9 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
 
 struct DecompressOptions {
   std::size_t max_bytes = std::numeric_limits<std::size_t>::max();  // decode only this prefix of the file
-  int level = -1;  // output grid level; above the coded level the surface is refined by butterfly subdivision
+  // Output grid level; above the coded level the surface is refined by butterfly subdivision.
+  // −1: the coded level, or one above it where the file asks for that (CompressOptions::refine_hint).
+  int level = -1;
   bool keep_outliers = false;  // keep the vertices of the outlier mask (FORMAT.md §3.4)
   // Refining a geometry-only file above its level: keep the new vertices on edges that span a gap
   // (DecompressReport::gap_vertices), at the butterfly's positions.

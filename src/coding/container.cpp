@@ -69,7 +69,8 @@ std::vector<uint8_t> writeContainer(ContainerHeader header, const uint8_t* strea
   const bool split = (header.flags & kFlagSplitColor) != 0;
   const std::size_t header_size = containerHeaderSize(c, split);
   // A file is written as the oldest minor version that has its flags.
-  header.minor = std::min<uint8_t>(header.minor, (header.flags & kFlagDeferredTrimMask) ? 7
+  header.minor = std::min<uint8_t>(header.minor, (header.flags & kFlagRefine) ? 8
+                                                 : (header.flags & kFlagDeferredTrimMask) ? 7
                                                  : (header.flags & (kFlagTrimMask | kFlagSnapMask | kFlagOutlierMask)) ? 6
                                                  : (header.flags & kFlagDeferredMasks) ? 5
                                                  : (header.flags & kFlagOutlierMask) ? 4
@@ -139,7 +140,7 @@ Result<ContainerView> readContainer(const uint8_t* data, std::size_t size, const
   if ((h.layout & ~(kLayoutGeometry | kLayoutColor)) != 0 || h.layout == 0)
     return corrupt(name, 14, "unknown channel layout " + std::to_string(h.layout));
   if ((h.flags & ~(kFlagTrimMask | kFlagLocalFrames | kFlagSplitColor | kFlagSnapMask | kFlagOutlierMask | kFlagDeferredMasks |
-                   kFlagDeferredTrimMask)) != 0)
+                   kFlagDeferredTrimMask | (h.minor >= 8 ? kFlagRefine : 0))) != 0)
     return corrupt(name, 15, "unknown header flags " + std::to_string(h.flags));
   if (channels != h.channels())
     return corrupt(name, 13, std::to_string(channels) + " channels do not match the layout");

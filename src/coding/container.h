@@ -15,7 +15,7 @@
 namespace surfelwave {
 
 inline constexpr uint8_t kFormatMajor = 1;
-inline constexpr uint8_t kFormatMinor = 7;  // a file is written as the oldest minor version that has its flags (writeContainer)
+inline constexpr uint8_t kFormatMinor = 8;  // a file is written as the oldest minor version that has its flags (writeContainer)
 inline constexpr int kMaxLevel = 10;
 inline constexpr int kMaxChannels = 8;
 
@@ -31,7 +31,8 @@ enum ChannelLayout : uint8_t { kLayoutGeometry = 1, kLayoutColor = 2 };
 // flags may be modelled with their same-level neighbours too, per bit 7 of its level byte (§3.1).
 // kFlagDeferredTrimMask (1.7): the deferred blocks start with a hole mask, which replaces the one
 // at the stream's start if there is one, so that a prefix before them trims with the coarse mask
-// or not at all (§3.1, §3.5).
+// or not at all (§3.1, §3.5). kFlagRefine (1.8): the encoder found the surface refined one level
+// above the coded one closer to its input, and the reference decoder outputs that level by default.
 enum ContainerFlags : uint8_t {
   kFlagTrimMask = 1,
   kFlagLocalFrames = 2,
@@ -39,7 +40,8 @@ enum ContainerFlags : uint8_t {
   kFlagSnapMask = 8,
   kFlagOutlierMask = 16,
   kFlagDeferredMasks = 32,
-  kFlagDeferredTrimMask = 64
+  kFlagDeferredTrimMask = 64,
+  kFlagRefine = 128
 };
 
 struct ContainerHeader {

@@ -266,6 +266,7 @@ TEST(Codec, DecodedSplatsFollowTheSurfaceWhereGridTrianglesSpanACrushedPart) {
   ASSERT_TRUE(bunny.ok()) << bunny.status().toString();
   CompressOptions compress_options;
   compress_options.bits_per_surfel = 4.0;
+  compress_options.refine_hint = false;  // the coded grid's own vertices
   Result<std::vector<uint8_t>> file = compress(*bunny, compress_options);
   ASSERT_TRUE(file.ok()) << file.status().toString();
   DecompressOptions options;
@@ -289,6 +290,51 @@ TEST(Codec, DecodedSplatsFollowTheSurfaceWhereGridTrianglesSpanACrushedPart) {
     EXPECT_GE(fitted->surfels.normal[i].dot(meshed->surfels.normal[i]), 0.0) << i;  // on the mesh normal's side
     EXPECT_LE(fitted->surfels.radius[i], meshed->surfels.radius[i]) << i;
   }
+}
+
+TEST(Codec, TheRefinementHintIsSetWhereTheRefinedSurfaceScoresLowerAndChangesNothingElse) {
+  // At a low rate the bunny's coded grid is coarse and smooth, and refining it one level adds
+  // points that follow it: the encoder sets the hint, and the decoder outputs that level.
+  const std::string path = std::string(SURFELWAVE_SHARED_DATA) + "/bunny/bunny.off";
+  if (!std::filesystem::exists(path)) GTEST_SKIP() << "no shared data at " << path;
+  Result<SurfelSet> bunny = loadSurfels(path);
+  ASSERT_TRUE(bunny.ok()) << bunny.status().toString();
+  CompressOptions options;
+  options.bits_per_surfel = 0.5;
+  CompressReport hinted_report, plain_report;
+  Result<std::vector<uint8_t>> hinted = compress(*bunny, options, &hinted_report);
+  options.refine_hint = false;
+  Result<std::vector<uint8_t>> plain = compress(*bunny, options, &plain_report);
+  ASSERT_TRUE(hinted.ok() && plain.ok());
+  ASSERT_TRUE(hinted_report.refine);
+  EXPECT_FALSE(plain_report.refine);
+  ASSERT_EQ(hinted->size(), plain->size());
+  EXPECT_EQ((*hinted)[5], 8);  // format 1.8
+  EXPECT_EQ((*hinted)[15] & 128, 128);
+  EXPECT_EQ((*plain)[15] & 128, 0);
+  // The header's flags byte, version and checksum aside, the files are the same.
+  std::size_t differing = 0;
+  for (std::size_t i = 0; i < hinted->size(); ++i) differing += (*hinted)[i] != (*plain)[i];
+  EXPECT_LE(differing, 6u);
+  DecompressReport hinted_decode, plain_decode;
+  Result<DecodedSurface> refined = decompress(hinted->data(), hinted->size(), {}, &hinted_decode);
+  Result<DecodedSurface> coded = decompress(plain->data(), plain->size(), {}, &plain_decode);
+  ASSERT_TRUE(refined.ok() && coded.ok());
+  EXPECT_EQ(hinted_decode.level, hinted_report.level + 1);
+  EXPECT_EQ(plain_decode.level, plain_report.level);
+  DecompressOptions at_coded_level;
+  at_coded_level.level = hinted_report.level;
+  Result<DecodedSurface> hinted_at_coded = decompress(hinted->data(), hinted->size(), at_coded_level);
+  ASSERT_TRUE(hinted_at_coded.ok());
+  EXPECT_EQ(hinted_at_coded->surfels.position, coded->surfels.position);
+  // The level search's score, 2 ln E_RMS + ln D2 MSE, is lower for the refined surface.
+  auto score = [&](const SurfelSet& decoded) {
+    Result<MlsError> e = mlsError(*bunny, decoded);
+    Result<PointMetrics> m = pointMetrics(*bunny, decoded);
+    EXPECT_TRUE(e.ok() && m.ok());
+    return 2.0 * std::log(e->e_rms) - std::log(10.0) / 10.0 * m->d2_psnr;
+  };
+  EXPECT_LT(score(refined->surfels), score(coded->surfels));
 }
 
 // The blob with a cap cut away (z above 0.6 of its height): an open surface with one hole.

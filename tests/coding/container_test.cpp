@@ -165,8 +165,16 @@ TEST(Container, TheTrimFlagIsKeptAndUnknownFlagsAreRefused) {
     ASSERT_TRUE(view.ok()) << view.status().toString();
     EXPECT_EQ(view->header.flags, kFlagTrimMask | flag);
   }
-  h.flags = 128;
+  // Bit 7, the refinement hint, came with 1.8; a file of an older version with it is refused.
+  h.flags = kFlagRefine;
+  const std::vector<uint8_t> hinted = writeContainer(h, stream.data(), stream.size());
+  EXPECT_EQ(hinted[5], 8);
+  view = readContainer(hinted.data(), hinted.size());
+  ASSERT_TRUE(view.ok()) << view.status().toString();
+  EXPECT_EQ(view->header.flags, kFlagRefine);
+  h.minor = 7;
   const std::vector<uint8_t> unknown = writeContainer(h, stream.data(), stream.size());
+  EXPECT_EQ(unknown[5], 7);
   Result<ContainerView> refused = readContainer(unknown.data(), unknown.size(), "f.sfw");
   ASSERT_FALSE(refused.ok());
   EXPECT_EQ(refused.status().code(), ErrorCode::kCorruptStream);
