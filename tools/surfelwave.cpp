@@ -182,7 +182,8 @@ int runInfoStream(const std::string& path, bool json) {
     std::printf("stream          whole, every coded bit-plane (%d)\n", r.planes_completed);
   else
     std::printf("stream          whole, %d bit-planes and part of the next (the budget ended there)\n", r.planes_completed);
-  std::printf("decodes to      %zu surfels (level %d)\n", decoded->surfels.size(), r.level);
+  std::printf("decodes to      %zu surfels (level %d%s)\n", decoded->surfels.size(), r.level,
+              r.level > r.coded_level ? ", one finer than coded, as the file's refinement hint asks" : "");
   return 0;
 }
 

@@ -203,6 +203,17 @@ def test_decoded_splats_are_fitted_to_the_nearest_points_or_taken_from_the_mesh(
     np.testing.assert_allclose(surfelwave.read(tmp_path / "m.ply")["normals"], meshed["normals"], atol=1e-6)
 
 
+def test_the_refinement_hint_is_reported_and_can_be_refused(blob):
+    hinted, report = surfelwave.compress(blob, bytes=400, color=False)
+    plain, plain_report = surfelwave.compress(blob, bytes=400, color=False, refine_hint=False)
+    assert plain_report["refine"] is False and len(hinted) == len(plain)
+    _, plain_decode = surfelwave.decompress(plain)
+    assert plain_decode["level"] == plain_report["level"]
+    _, decode = surfelwave.decompress(hinted)
+    assert decode["level"] == report["level"] + (1 if report["refine"] else 0)
+    assert (hinted[15] & 128 != 0) == report["refine"]
+
+
 def test_damaged_streams_raise_error_with_the_right_code(cli_stream):
     data = bytearray(cli_stream[0].read_bytes())
     with pytest.raises(surfelwave.Error) as e:
