@@ -298,6 +298,14 @@ Klt kltWithGeometryInPlace(const Eigen::MatrixXd& signal, const std::vector<doub
 // D2 MSE, symmetric: the larger direction.
 double symmetricD2(const PointMetrics& m) { return std::max(m.ref_to_test.d2_mse, m.test_to_ref.d2_mse); }
 
+// A decode whose normals and radii no measure reads (D2 on the input's normals, Y, the outlier
+// candidates): the grid mesh's, without fitting them to the decoded points.
+const DecompressOptions kPositionsOnly = [] {
+  DecompressOptions o;
+  o.mesh_splats = true;
+  return o;
+}();
+
 // The symmetric point-to-plane MSE between the input and the surface a file decodes to (at grid
 // `level`; −1: the file's own), with `normals` as pointMetrics takes them. On the decoded
 // surface's own normals (kOwn) it is what the frames choice compares.
@@ -305,6 +313,7 @@ Result<double> surfaceError(const PointMetricsReference& input, const std::vecto
                             D2Normals normals = D2Normals::kOwn, int level = -1) {
   DecompressOptions at_level;
   at_level.level = level;
+  at_level.mesh_splats = normals == D2Normals::kTransferred;  // the decoded normals are not used
   Result<DecodedSurface> decoded = decompress(file.data(), file.size(), at_level);
   if (!decoded.ok()) return decoded.status();
   Result<PointMetrics> m = input.against(decoded->surfels, normals);
@@ -696,6 +705,7 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
     DecompressOptions at_color_level;
     at_color_level.level = color_level;
     at_color_level.keep_gaps = true;  // refined as the split file's decoder refines it
+    at_color_level.mesh_splats = true;  // positions only
     Result<DecodedSurface> decoded = decompress(geometry_file.data(), geometry_file.size(), at_color_level);
     if (!decoded.ok()) return decoded.status();
     std::vector<Eigen::Vector3d> targets = color_kept.empty() ? decoded->surfels.position : color_fallback_positions;
@@ -810,7 +820,7 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
     return split ? d2 + options.color_importance * std::max(m->ref_to_test.y_mse, m->test_to_ref.y_mse) : d2;
   };
   auto distortionOf = [&](const std::vector<uint8_t>& candidate) -> Result<double> {
-    Result<DecodedSurface> decoded = decompress(candidate.data(), candidate.size());
+    Result<DecodedSurface> decoded = decompress(candidate.data(), candidate.size(), kPositionsOnly);
     if (!decoded.ok()) return decoded.status();
     return distortionOfSurface(decoded->surfels);
   };
@@ -855,7 +865,7 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
     if (!options.drop_outliers) return before;
     clock.begin("outlier mask", 0.95);
     const Candidate unmasked = describe();
-    Result<DecodedSurface> decoded = decompress(current.data(), current.size());
+    Result<DecodedSurface> decoded = decompress(current.data(), current.size(), kPositionsOnly);
     if (!decoded.ok()) return decoded.status();
     if (!addOutlierMask(decoded->surfels.position, current.size())) return before;
     if (before < 0.0) {
