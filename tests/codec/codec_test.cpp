@@ -8,6 +8,7 @@
 #include <cstring>
 #include <filesystem>
 #include <limits>
+#include <optional>
 #include <string>
 #include <utility>
 #include <vector>
@@ -226,13 +227,23 @@ TEST(Codec, GeometryOnlyAndRefinedOutput) {
   EXPECT_EQ(report.gap_vertices, 0u);
 }
 
+// The shared bunny.off (3485 surfels), whose map crushes the ears; nullopt without the shared data.
+std::optional<SurfelSet> sharedBunny() {
+  const std::string path = std::string(SURFELWAVE_SHARED_DATA) + "/bunny/bunny.off";
+  if (!std::filesystem::exists(path)) return std::nullopt;
+  Result<SurfelSet> bunny = loadSurfels(path);
+  if (!bunny.ok()) {
+    ADD_FAILURE() << bunny.status().toString();
+    return std::nullopt;
+  }
+  return std::move(*bunny);
+}
+
 TEST(Codec, RefiningDropsTheNewVerticesOnEdgesThatSpanAGap) {
   // The bunny's map crushes its ears: grid edges span them, and their new vertices lie off the
   // surface. Dropped, the decoded-to-input D2 rises by dB; kept (keep_gaps), all are there.
-  const std::string path = std::string(SURFELWAVE_SHARED_DATA) + "/bunny/bunny.off";
-  if (!std::filesystem::exists(path)) GTEST_SKIP() << "no shared data at " << path;
-  Result<SurfelSet> bunny = loadSurfels(path);
-  ASSERT_TRUE(bunny.ok()) << bunny.status().toString();
+  const std::optional<SurfelSet> bunny = sharedBunny();
+  if (!bunny) GTEST_SKIP() << "no shared data at " << SURFELWAVE_SHARED_DATA;
   CompressOptions compress_options;
   compress_options.bits_per_surfel = 4.0;
   compress_options.level_offset = -1;  // level 4: 2562 vertices for 3485 surfels
@@ -260,10 +271,8 @@ TEST(Codec, DecodedSplatsFollowTheSurfaceWhereGridTrianglesSpanACrushedPart) {
   // The bunny's map crushes its ears: there the grid triangles join points across the ear, and
   // their normals stand across the surface. Fitted to the nearest decoded points (the default),
   // the normals agree with the input's; the positions are the same either way.
-  const std::string path = std::string(SURFELWAVE_SHARED_DATA) + "/bunny/bunny.off";
-  if (!std::filesystem::exists(path)) GTEST_SKIP() << "no shared data at " << path;
-  Result<SurfelSet> bunny = loadSurfels(path);
-  ASSERT_TRUE(bunny.ok()) << bunny.status().toString();
+  const std::optional<SurfelSet> bunny = sharedBunny();
+  if (!bunny) GTEST_SKIP() << "no shared data at " << SURFELWAVE_SHARED_DATA;
   CompressOptions compress_options;
   compress_options.bits_per_surfel = 4.0;
   compress_options.refine_hint = false;  // the coded grid's own vertices
@@ -295,10 +304,8 @@ TEST(Codec, DecodedSplatsFollowTheSurfaceWhereGridTrianglesSpanACrushedPart) {
 TEST(Codec, TheRefinementHintIsSetWhereTheRefinedSurfaceScoresLowerAndChangesNothingElse) {
   // At a low rate the bunny's coded grid is coarse and smooth, and refining it one level adds
   // points that follow it: the encoder sets the hint, and the decoder outputs that level.
-  const std::string path = std::string(SURFELWAVE_SHARED_DATA) + "/bunny/bunny.off";
-  if (!std::filesystem::exists(path)) GTEST_SKIP() << "no shared data at " << path;
-  Result<SurfelSet> bunny = loadSurfels(path);
-  ASSERT_TRUE(bunny.ok()) << bunny.status().toString();
+  const std::optional<SurfelSet> bunny = sharedBunny();
+  if (!bunny) GTEST_SKIP() << "no shared data at " << SURFELWAVE_SHARED_DATA;
   CompressOptions options;
   options.bits_per_surfel = 0.5;
   CompressReport hinted_report, plain_report;
