@@ -1472,8 +1472,9 @@ Result<DecodedSurface> decompress(const uint8_t* data, std::size_t size, const D
     signal.conservativeResize(Eigen::NoChange, 6);
     signal.rightCols(3) = color_signal;
   }
-  const Eigen::MatrixXd inverse_basis = header.kltBasis().fullPivLu().inverse();
-  signal = (signal * inverse_basis).rowwise() + headerMean(header);
+  const Eigen::FullPivLU<Eigen::MatrixXd> basis_lu(header.kltBasis());
+  if (!basis_lu.isInvertible()) return Status(ErrorCode::kCorruptStream, "the channel basis (KLT) is singular");
+  signal = (signal * basis_lu.inverse()).rowwise() + headerMean(header);
 
   clock.begin("resurfel", 0.8);
   DecodedSurface out;
@@ -1483,6 +1484,9 @@ Result<DecodedSurface> decompress(const uint8_t* data, std::size_t size, const D
   vertices.position.resize(v);
   for (std::size_t i = 0; i < v; ++i)
     vertices.position[i] = center + double(header.scale) * signal.block<1, 3>(Eigen::Index(i), 0).transpose();
+  // Only a stream no encoder writes (coefficients beyond any surface) decodes to a point that is not finite.
+  for (const Eigen::Vector3d& p : vertices.position)
+    if (!p.allFinite()) return Status(ErrorCode::kCorruptStream, "the stream decodes to a position that is not finite");
   if (header.layout & kLayoutColor) {
     vertices.color.resize(v);
     const double inv_weight = 1.0 / double(header.color_weight);

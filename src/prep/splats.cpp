@@ -23,6 +23,8 @@ Status fitSplatsToNeighbours(SurfelSet& surfels, const SplatFitOptions& options)
   if (n < 3) return Status();  // too few for a plane: the mesh's splats stand
   if (!surfels.hasNormals() || !surfels.hasRadii())
     return Status(ErrorCode::kInvalidArgument, "fitSplatsToNeighbours: the surfels need normals and radii to refine");
+  for (const Eigen::Vector3d& q : surfels.position)
+    if (!q.allFinite()) return Status(ErrorCode::kInvalidArgument, "fitSplatsToNeighbours: a position is not finite");
   const std::size_t k = std::min(std::size_t(std::max(options.normal_neighbours, options.radius_neighbour + 1)), n);
   const std::size_t normal_k = std::min(std::size_t(options.normal_neighbours), k);
   const std::size_t radius_k = std::min(std::size_t(options.radius_neighbour), k - 1);  // the query point comes first

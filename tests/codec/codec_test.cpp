@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "blob_fixture.h"
+#include "coding/container.h"
 #include "surfelwave/generate.h"
 #include "sphere/icosphere.h"
 #include "surfelwave/metrics.h"
@@ -342,6 +343,26 @@ TEST(Codec, TheRefinementHintIsSetWhereTheRefinedSurfaceScoresLowerAndChangesNot
     return 2.0 * std::log(e->e_rms) - std::log(10.0) / 10.0 * m->d2_psnr;
   };
   EXPECT_LT(score(refined->surfels), score(coded->surfels));
+}
+
+TEST(Codec, ASingularChannelBasisIsACorruptStream) {
+  // No encoder writes a singular KLT basis; with valid checksums the decoder refuses it instead of
+  // putting out non-finite points.
+  CompressOptions options;
+  options.bytes = 300;
+  options.color = false;
+  options.level_offset = 0;
+  Result<std::vector<uint8_t>> file = compress(blob(), options);
+  ASSERT_TRUE(file.ok()) << file.status().toString();
+  Result<ContainerView> view = readContainer(file->data(), file->size());
+  ASSERT_TRUE(view.ok());
+  ContainerHeader header = view->header;
+  header.klt_basis.assign(header.klt_basis.size(), 0);
+  const std::vector<uint8_t> singular = writeContainer(header, view->stream, view->stream_available);
+  Result<DecodedSurface> refused = decompress(singular.data(), singular.size());
+  ASSERT_FALSE(refused.ok());
+  EXPECT_EQ(refused.status().code(), ErrorCode::kCorruptStream);
+  EXPECT_NE(refused.status().message().find("singular"), std::string::npos) << refused.status().message();
 }
 
 // The blob with a cap cut away (z above 0.6 of its height): an open surface with one hole.

@@ -3,6 +3,7 @@
 
 #include <cmath>
 #include <filesystem>
+#include <limits>
 #include <numbers>
 
 #include "surfelwave/prep.h"
@@ -247,6 +248,8 @@ TEST(Splats, NeighboursOnALineKeepTheGivenNormal) {
   SplatFitOptions too_few;
   too_few.normal_neighbours = 2;
   EXPECT_EQ(fitSplatsToNeighbours(s, too_few).code(), ErrorCode::kInvalidArgument);
+  s.position[3].y() = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_EQ(fitSplatsToNeighbours(s).code(), ErrorCode::kInvalidArgument);
 }
 
 }  // namespace
