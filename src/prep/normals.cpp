@@ -4,7 +4,6 @@
 // each connected component seeded at its highest point (largest z) with its normal made to
 // point +z. Departures: the graph is the symmetrised kNN graph alone (no Euclidean MST added),
 // and a final global flip makes sum_i (p_i - centroid) . n_i >= 0, outward for closed shapes.
-#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
 #include <numeric>
@@ -12,6 +11,7 @@
 
 #include "surfelwave/prep.h"
 #include "util/knn.h"
+#include "util/plane_fit.h"
 
 namespace surfelwave {
 namespace {
@@ -102,21 +102,11 @@ Status estimateNormals(SurfelSet& surfels, const NormalOptions& options) {
 #pragma omp parallel
   {
     std::vector<double> dist2(k);
-    Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> solver;
 #pragma omp for schedule(static)
     for (std::ptrdiff_t i = 0; i < m; ++i) {
       uint32_t* nb = &neighbours[static_cast<std::size_t>(i) * k];
       tree.knn(p[i], k, nb, dist2.data());
-      Eigen::Vector3d mean = Eigen::Vector3d::Zero();
-      for (std::size_t a = 0; a < k; ++a) mean += p[nb[a]];
-      mean /= static_cast<double>(k);
-      Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
-      for (std::size_t a = 0; a < k; ++a) {
-        const Eigen::Vector3d d = p[nb[a]] - mean;
-        cov.noalias() += d * d.transpose();
-      }
-      solver.compute(cov);
-      normal[i] = solver.eigenvectors().col(0).normalized();
+      fitPlaneNormal(p, nb, k, normal[i]);
     }
   }
 

@@ -4,7 +4,6 @@
 // over the surface. Here each surfel's normal is the PCA normal of its nearest surfels in space
 // (Hoppe et al. 1992), turned to the side of the mesh normal, and its radius the smaller of the
 // mesh's and the distance to its k-th nearest other surfel (the rule of estimateRadii).
-#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
 #include <string>
@@ -12,6 +11,7 @@
 #include "surfelwave/prep.h"
 #include "util/knn.h"
 #include "util/morton.h"
+#include "util/plane_fit.h"
 
 namespace surfelwave {
 
@@ -39,26 +39,14 @@ Status fitSplatsToNeighbours(SurfelSet& surfels, const SplatFitOptions& options)
   {
     std::vector<uint32_t> index(k);
     std::vector<double> dist2(k);
-    Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> solver;
 #pragma omp for schedule(static)
     for (std::ptrdiff_t q = 0; q < m; ++q) {
       const std::size_t i = order[std::size_t(q)];
       const std::size_t found = tree.knn(p[std::size_t(q)], k, index.data(), dist2.data());
-      const std::size_t used = std::min(normal_k, found);
-      Eigen::Vector3d mean = Eigen::Vector3d::Zero();
-      for (std::size_t a = 0; a < used; ++a) mean += p[index[a]];
-      mean /= double(used);
-      Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
-      for (std::size_t a = 0; a < used; ++a) {
-        const Eigen::Vector3d d = p[index[a]] - mean;
-        cov.noalias() += d * d.transpose();
-      }
-      solver.compute(cov);
       // A line or a point of neighbours has no plane: the mesh normal stands.
-      const Eigen::Vector3d& eigenvalues = solver.eigenvalues();
-      Eigen::Vector3d& normal = surfels.normal[i];
-      if (eigenvalues(1) > 1e-12 * eigenvalues(2)) {
-        const Eigen::Vector3d fitted = solver.eigenvectors().col(0).normalized();
+      Eigen::Vector3d fitted;
+      if (fitPlaneNormal(p, index.data(), std::min(normal_k, found), fitted)) {
+        Eigen::Vector3d& normal = surfels.normal[i];
         normal = fitted.dot(normal) < 0.0 ? Eigen::Vector3d(-fitted) : fitted;
       }
       const std::size_t r = std::min(radius_k, found - 1);
