@@ -28,6 +28,12 @@
 #include "surfelwave/prep.h"
 #include "surfelwave/render.h"
 
+#ifdef __linux__
+#include <malloc.h>
+#include <sys/mman.h>
+#include <unistd.h>
+#endif
+
 namespace sw = surfelwave;
 using surfelwave::cli::JsonObject;
 
@@ -1232,7 +1238,28 @@ std::pair<CLI::Option*, CLI::Option*> addCodecFlags(CLI::App* command, CompressA
 
 }  // namespace
 
+// The main heap, grown once to kHeap bytes, kept, and advised to fault in as transparent huge
+// pages; allocations below the mmap threshold then reuse it. On a virtual machine each 4 KiB
+// fault costs microseconds: the decoder of a 134k-surfel file spent a third of its time in them
+// (18,000 faults; 800 after). Advice only: no result changes.
+void prepareHeap() {
+#ifdef __linux__
+  constexpr std::size_t kHeap = std::size_t{256} << 20, kFirst = std::size_t{16} << 20, kPage = 4096;
+  mallopt(M_MMAP_THRESHOLD, 32 << 20);
+  mallopt(M_TOP_PAD, int(kHeap - kFirst));
+  mallopt(M_TRIM_THRESHOLD, int(2 * kHeap));
+  const auto start = reinterpret_cast<std::uintptr_t>(sbrk(0));
+  static void* volatile block;  // volatile: the compiler may drop a malloc whose block is unused
+  block = std::malloc(kFirst);
+  std::free(block);
+  const auto end = reinterpret_cast<std::uintptr_t>(sbrk(0));
+  const std::uintptr_t first = (start + kPage - 1) & ~std::uintptr_t{kPage - 1}, last = end & ~std::uintptr_t{kPage - 1};
+  if (last > first) madvise(reinterpret_cast<void*>(first), last - first, MADV_HUGEPAGE);
+#endif
+}
+
 int main(int argc, char** argv) {
+  prepareHeap();
   CLI::App app{"surfelwave: compression of textured surfaces given as surfel sets"};
   app.require_subcommand(1);
   app.set_version_flag("--version", "surfelwave 0.1.0");
