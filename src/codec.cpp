@@ -1174,7 +1174,7 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
     r.area_spread_after = warp_report.density_spread_after;
   }
 
-  Prepared prepared{std::move(work), lo, hi, std::move(*map), std::move(unwarped), std::nullopt};
+  Prepared prepared{std::move(work), lo, hi, std::move(*map), std::move(unwarped), std::nullopt, std::nullopt};
   Result<PointMetricsReference> metrics = PointMetricsReference::prepare(prepared.work);
   if (!metrics.ok()) return metrics.status();
   prepared.metrics = std::move(*metrics);
