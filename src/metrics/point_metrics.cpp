@@ -15,6 +15,7 @@
 #include "surfelwave/metrics.h"
 #include "surfelwave/prep.h"
 #include "util/knn.h"
+#include "util/morton.h"
 
 namespace surfelwave {
 namespace {
@@ -38,11 +39,14 @@ double colourPsnr(double mse) {
   return std::min(kPsnrCap, 10.0 * std::log10(1.0 / mse));
 }
 
-// Each point's nearest point of the tree's set.
+// Each point's nearest point of the tree's set. The queries run in Morton order, so that
+// consecutive searches walk the same leaves (a decoded grid lists its vertices coarse level first).
 std::vector<uint32_t> nearestOf(const std::vector<Eigen::Vector3d>& points, const PointKdTree& tree) {
   std::vector<uint32_t> nearest(points.size());
+  const std::vector<uint32_t> order = mortonOrder(points);
 #pragma omp parallel for schedule(static)
-  for (std::size_t i = 0; i < points.size(); ++i) {
+  for (std::size_t k = 0; k < points.size(); ++k) {
+    const uint32_t i = order[k];
     double dist2 = 0.0;
     tree.knn(points[i], 1, &nearest[i], &dist2);
   }
@@ -195,7 +199,15 @@ Result<PointMetrics> PointMetricsReference::against(const SurfelSet& test, D2Nor
   std::vector<Eigen::Vector3d> test_storage;
   const std::vector<Eigen::Vector3d>* test_normals = nullptr;
   // Each reference point's nearest test point serves the normal transfer and D2 of reference → test.
-  const std::vector<uint32_t> nearest_test = nearestOf(reference.position, PointKdTree(test.position));
+  std::vector<uint32_t> nearest_test;
+  {
+    // The tree over the test points in Morton order: a decoded grid lists them coarse level first.
+    const std::vector<uint32_t> order = mortonOrder(test.position);
+    std::vector<Eigen::Vector3d> sorted(order.size());
+    for (std::size_t k = 0; k < order.size(); ++k) sorted[k] = test.position[order[k]];
+    nearest_test = nearestOf(reference.position, PointKdTree(sorted));
+    for (uint32_t& j : nearest_test) j = order[j];
+  }
   if (normals == D2Normals::kOwn || r.normal_source == NormalSource::kNone) {
     Result<NormalSource> test_source = normalsFor(test, test_storage, test_normals);
     if (!test_source.ok()) return test_source.status();
