@@ -199,15 +199,9 @@ Result<PointMetrics> PointMetricsReference::against(const SurfelSet& test, D2Nor
   std::vector<Eigen::Vector3d> test_storage;
   const std::vector<Eigen::Vector3d>* test_normals = nullptr;
   // Each reference point's nearest test point serves the normal transfer and D2 of reference → test.
-  std::vector<uint32_t> nearest_test;
-  {
-    // The tree over the test points in Morton order: a decoded grid lists them coarse level first.
-    const std::vector<uint32_t> order = mortonOrder(test.position);
-    std::vector<Eigen::Vector3d> sorted(order.size());
-    for (std::size_t k = 0; k < order.size(); ++k) sorted[k] = test.position[order[k]];
-    nearest_test = nearestOf(reference.position, PointKdTree(sorted));
-    for (uint32_t& j : nearest_test) j = order[j];
-  }
+  // (The tree keeps the test points in their own order: among points at equal distance, as a
+  // quantised cloud's duplicates are, the search's order picks one, and pc_error's is the file's.)
+  const std::vector<uint32_t> nearest_test = nearestOf(reference.position, PointKdTree(test.position));
   if (normals == D2Normals::kOwn || r.normal_source == NormalSource::kNone) {
     Result<NormalSource> test_source = normalsFor(test, test_storage, test_normals);
     if (!test_source.ok()) return test_source.status();
