@@ -996,7 +996,8 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
 // the coarser grid wins halves the bunny's search). Each is coded as the file's geometry would be
 // (at the geometry's part of the budget, with the fixed colour share 0.25 when the share is
 // automatic), decoded and scored by E_RMS² · D2 MSE: the geometric mean of the paper's measure
-// and pc_error's, so that a dB of either counts the same. The area warp is judged on the J grid
+// and pc_error's, so that a dB of either counts the same; a finer level must lower the score's log
+// by kLevelSearchStep per level (codec.h). The area warp is judged on the J grid
 // (warped and unwarped map) and the levels are tried with the winner; when J − 1 wins, the
 // other map is tried on it too. Returns the best level, with its trial file and report when
 // the trial was the whole file (no split colour).
@@ -1029,7 +1030,7 @@ Result<LevelChoice> chooseLevel(Prepared& prepared, const CompressOptions& optio
   }
   const int base = gridLevelFor(n, 0);
   LevelChoice best;
-  double best_score = std::numeric_limits<double>::infinity();
+  double best_key = std::numeric_limits<double>::infinity();  // score + kLevelSearchStep · level
   // Scores `level` and keeps it if it is the best so far. A level other than the base that
   // cannot be coded is skipped; the base level's failure is the caller's.
   auto trial = [&](int level) -> Status {
@@ -1043,8 +1044,9 @@ Result<LevelChoice> chooseLevel(Prepared& prepared, const CompressOptions& optio
     if (!decoded.ok()) return decoded.status();
     Result<double> score = surfaceScore(prepared, decoded->surfels);
     if (!score.ok()) return score.status();
-    if (*score < best_score) {
-      best_score = *score;
+    const double key = *score + kLevelSearchStep * level;
+    if (key < best_key) {
+      best_key = key;
       best.score = *score;
       best.level = level;
       best.file = split ? std::vector<uint8_t>{} : std::move(*file);
@@ -1054,12 +1056,12 @@ Result<LevelChoice> chooseLevel(Prepared& prepared, const CompressOptions& optio
   };
   // Codes `level` with the other map (warped or as it is) and keeps that map where it scores better.
   auto tryOtherMap = [&](int level) -> Status {
-    const double kept_score = best_score;
+    const double kept_key = best_key;
     const bool kept_warp = r.area_warp_used;
     std::swap(prepared.map.sphere, prepared.unwarped);
     r.area_warp_used = !kept_warp;
     if (Status s = trial(level); !s.ok()) return s;
-    if (!(best_score < kept_score)) {
+    if (!(best_key < kept_key)) {
       std::swap(prepared.map.sphere, prepared.unwarped);
       r.area_warp_used = kept_warp;
     }

@@ -20,6 +20,13 @@ namespace surfelwave {
 
 enum class DetailFrames { kAuto, kLocal, kXyz };
 
+// The level search's price of a finer grid level: it must lower the score 2 ln E_RMS + ln D2 MSE
+// by this much per level to be chosen (5 % of E_RMS, or 0.43 dB of D2). Between two levels that
+// score about alike, the coarser file's prefixes decode closer to the files of their size (its
+// stream spends fewer bits on the finer level's coefficients and masks), and it decodes to a
+// quarter of the surfels.
+inline constexpr double kLevelSearchStep = 0.1;
+
 struct CompressOptions {
   // The rate: a file of at most `bytes` bytes (0: no limit); when bits_per_surfel > 0 the limit is
   // floor(bits_per_surfel · N / 8) bytes instead. Without a limit the stream runs to `precision`.
@@ -62,10 +69,11 @@ struct CompressOptions {
   // The grid level: J, the first level with more vertices than surfels, plus this. Unset: chosen
   // per file among J − 1, J and J + 1 (J + 1 only when J beats J − 1, up to 8 grid vertices per
   // surfel, grids of at most 200,000 vertices, inputs of at most 100,000 surfels) by coding the
-  // geometry at each, decoding it and keeping the smallest E_RMS² · D2 MSE (the geometric mean of
-  // the paper's measure and pc_error's). Two or three trial files; with max_error, or without a
-  // rate, J. On the shared models a finer grid halves E_RMS where the map is good (max-planck) and
-  // a coarser one gains D2 where it crushes thin parts (the bunny's ears).
+  // geometry at each, decoding it and keeping the smallest 2 ln E_RMS + ln D2 MSE (the geometric
+  // mean of the paper's measure and pc_error's) + kLevelSearchStep · level. Two or three trial
+  // files; with max_error, or without a rate, J. On the shared models a finer grid halves E_RMS
+  // where the map is good (max-planck) and a coarser one gains D2 where it crushes thin parts (the
+  // bunny's ears).
   std::optional<int> level_offset;
   // Send a coarse mask of the grid regions that lie in the input's holes (farther than
   // trim_factor × the nearest surfel's radius from every surfel); the decoder drops them.

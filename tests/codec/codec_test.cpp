@@ -537,6 +537,12 @@ double levelScore(const SurfelSet& input, const std::vector<uint8_t>& file) {
   return e->e_rms * e->e_rms * std::max(m->ref_to_test.d2_mse, m->test_to_ref.d2_mse);
 }
 
+// What the level search minimises: the score's log plus kLevelSearchStep per level.
+double levelKey(const SurfelSet& input, const std::vector<uint8_t>& file, int level) {
+  return std::log(levelScore(input, file)) + kLevelSearchStep * level;
+}
+constexpr double kKeyRounding = 1e-9;  // the codec sums 2 ln E + ln MSE, the test takes ln(E² MSE)
+
 // The blob's 3000 surfels: J = 5; J + 1 (40962 vertices) is over 8 per surfel, so J − 1 is the
 // other candidate.
 TEST(Codec, TheAutomaticLevelKeepsTheBestOfItsCandidates) {
@@ -561,9 +567,9 @@ TEST(Codec, TheAutomaticLevelKeepsTheBestOfItsCandidates) {
       if (fixed_report.level == report.level) {
         EXPECT_EQ(*fixed, *automatic) << bytes << " " << offset;
       }
-      best = std::min(best, levelScore(blob(), *fixed));
+      best = std::min(best, levelKey(blob(), *fixed, fixed_report.level));
     }
-    EXPECT_EQ(levelScore(blob(), *automatic), best) << bytes;
+    EXPECT_NEAR(levelKey(blob(), *automatic, report.level), best, kKeyRounding) << bytes;
   }
 }
 
@@ -600,7 +606,10 @@ TEST(Codec, AutomaticLevelWeighsTheAreaWarpOnTheBaseGrid) {
     EXPECT_TRUE(warped_report.area_warp_used);
     EXPECT_FALSE(plain_report.area_warp_used);
     const double warped_score = levelScore(blob(), *warped), plain_score = levelScore(blob(), *plain);
-    EXPECT_LE(levelScore(blob(), *automatic), std::min(warped_score, plain_score)) << bytes;
+    EXPECT_LE(levelKey(blob(), *automatic, report.level),
+              std::min(levelKey(blob(), *warped, warped_report.level), levelKey(blob(), *plain, plain_report.level)) +
+                  kKeyRounding)
+        << bytes;
     if (report.level < warped_report.level) {
       EXPECT_EQ(report.level_trials, 4) << bytes;  // J twice, J − 1, the other map on J − 1
     } else {
@@ -625,17 +634,18 @@ TEST(Codec, TheFinerLevelIsTriedOnlyWhenTheBaseBeatsTheCoarser) {
     CompressReport report;
     Result<std::vector<uint8_t>> automatic = compress(*input, options, &report);
     ASSERT_TRUE(automatic.ok()) << automatic.status().toString();
-    double score[3];
+    double key[3];
     for (int offset : {-1, 0, 1}) {
       options.level_offset = offset;
-      Result<std::vector<uint8_t>> fixed = compress(*input, options);
+      CompressReport fixed_report;
+      Result<std::vector<uint8_t>> fixed = compress(*input, options, &fixed_report);
       ASSERT_TRUE(fixed.ok());
-      score[offset + 1] = levelScore(*input, *fixed);
+      key[offset + 1] = levelKey(*input, *fixed, fixed_report.level);
     }
-    const bool base_won = score[1] < score[0];
+    const bool base_won = key[1] < key[0];
     EXPECT_EQ(report.level_trials, base_won ? 3 : 2) << bytes;
-    const double best = base_won ? std::min(score[1], score[2]) : score[0];
-    EXPECT_EQ(levelScore(*input, *automatic), best) << bytes;
+    const double best = base_won ? std::min(key[1], key[2]) : key[0];
+    EXPECT_NEAR(levelKey(*input, *automatic, report.level), best, kKeyRounding) << bytes;
   }
 }
 
