@@ -97,6 +97,7 @@ constexpr double kMaxStepRad = 0.2;    // largest point move per line-search tri
 constexpr std::size_t kMultilevelMin = 20000;  // from this many surfels, solve on a subset first
 constexpr std::size_t kCoarseTarget = 5000;    // its size
 constexpr int kFineIterations = 10;            // Newton steps on all surfels after the subset
+constexpr int kUntangleRound = 5;              // Newton steps of the untangling between shrinks of its free set
 // Runs that must end fold-free, and the subset's relaxation, whose map every finer step starts
 // from, stop when the energy falls by less than this over ten steps; other relaxations stop at
 // FoldFreeOptions::relax_stop.
@@ -1654,15 +1655,23 @@ Result<SpherePoints> foldFreeMap(const SurfelSet& surfels, const SurfelGraph& gr
     // untangle with everything free before the local repair.
     // The folds are scattered and small: untangle them by the penalty alone (O(E) a step, short
     // CG solves), a few rings around each free.
+    // The free set shrinks to the rings around the folds left every kUntangleRound steps: most
+    // folds go in the first steps, and the last few would otherwise cost a step over all of them.
     {
-      const std::vector<uint32_t> near_folds = dilate(graph, badMask(maps, x, 0.0), 3);
+      std::vector<uint32_t> near_folds = dilate(graph, badMask(maps, x, 0.0), 3);
       if (!near_folds.empty()) {
         announce("untangling", near_folds.size(), 0.65);
-        objective.setFree(near_folds);
         objective.setPenalty(Penalty::kUntangle);
         objective.setStress(false);
         minimizer.cg_iterations = 10;
-        minimizer.run(objective, x, repair_iterations, kStrictStop, [&] { return objective.minQ() > 0.0; });
+        for (int budget = repair_iterations; budget > 0 && !near_folds.empty();) {
+          objective.setFree(near_folds);
+          const MinimizeResult round = minimizer.run(objective, x, std::min(budget, kUntangleRound), kStrictStop,
+                                                     [&] { return objective.minQ() > 0.0; });
+          if (round.iterations == 0 || objective.minQ() > 0.0) break;
+          budget -= round.iterations;
+          near_folds = dilate(graph, badMask(maps, x, 0.0), 3);
+        }
         minimizer.cg_iterations = 50;
         objective.setStress(true);
         log(first ? "untangled" : "rebuilt-untangled", x);
