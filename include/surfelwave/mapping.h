@@ -80,6 +80,9 @@ struct SphericalMdsOptions {
   bool relax_all = true;      // steps 4 and 5
   int relax_iterations = 10;  // CG iterations of step 4 and of step 5, each one or two O(n·N) passes
   uint64_t seed = 1;
+  // Asked after step 3 with the map so far; true skips steps 4 and 5 (mapToSphere: a map folded
+  // so widely that it will be rebuilt, not repaired).
+  std::function<bool(const SpherePoints&)> skip_relaxation;
 };
 
 struct SphericalMdsReport {
@@ -150,6 +153,10 @@ struct MappingOptions {
   bool baseline = false;     // the paper's Table 4 baseline instead of the dense method
   bool remove_folds = true;  // foldFreeMap after the MDS
   double rebuild_folded = 0.01;  // an MDS map folded over more than this fraction is rebuilt, not repaired
+  // With remove_folds, the MDS skips its relaxation (steps 4 and 5, about two thirds of its time)
+  // when the separable map is folded over more than this multiple of rebuild_folded: on the shared
+  // models the relaxation moved the folded fraction by at most 0.2 % of the surfels, or raised it.
+  double skip_relaxation_factor = 3.0;
   SurfelGraphOptions graph;  // `components` is ignored: stray pieces are bridged, real pieces refused
   SphericalMdsOptions mds;
   FoldFreeOptions fold_free;

@@ -45,8 +45,13 @@ Result<SphereMap> mapToSphere(const SurfelSet& surfels, const MappingOptions& op
   r.references = refs->indices.size();
 
   clock.begin("spherical MDS", 0.1);
-  Result<SpherePoints> sphere = options.baseline ? baselineSphericalMds(*refs, options.mds, &r.mds)
-                                                 : sphericalMds(*refs, options.mds, &r.mds);
+  SphericalMdsOptions mds = options.mds;
+  if (options.remove_folds && !mds.skip_relaxation)
+    mds.skip_relaxation = [&](const SpherePoints& separable) {
+      return foldedFraction(surfels, *graph, separable) > options.skip_relaxation_factor * options.rebuild_folded;
+    };
+  Result<SpherePoints> sphere =
+      options.baseline ? baselineSphericalMds(*refs, mds, &r.mds) : sphericalMds(*refs, mds, &r.mds);
   if (!sphere.ok()) return sphere.status();
   SphereMap map;
   map.scale = r.mds.scale;

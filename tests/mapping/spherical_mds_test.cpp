@@ -12,6 +12,7 @@
 #include "surfelwave/mapping.h"
 #include "surfelwave/prep.h"
 #include "util/random.h"
+#include "surfelized_shape.h"
 
 namespace surfelwave {
 namespace {
@@ -253,6 +254,57 @@ TEST(SphericalMds, SameOutputWithOneAndTwoThreads) {
   EXPECT_EQ(gradients.first, gradients.second);
   auto stresses = withOneAndTwoThreads([&] { return sphericalStress(refs, *maps.first, reports[0].scale); });
   EXPECT_EQ(stresses.first, stresses.second);
+}
+
+TEST(SphericalMds, SkipRelaxationIsAskedOnceWithTheSeparableMapAndSkipsStepsFourAndFive) {
+  const Ellipsoid& e = ellipsoid(30);
+  SphericalMdsOptions options;
+  options.relax_iterations = 5;
+  SphericalMdsReport report;
+  Result<SpherePoints> relaxed = sphericalMds(e.refs, options, &report);
+  ASSERT_TRUE(relaxed.ok());
+  ASSERT_EQ(report.stress.size(), 5u);
+  options.relax_all = false;
+  Result<SpherePoints> separable = sphericalMds(e.refs, options, &report);
+  ASSERT_TRUE(separable.ok());
+  options.relax_all = true;
+  int calls = 0;
+  SpherePoints seen;
+  for (const bool skip : {true, false}) {
+    calls = 0;
+    options.skip_relaxation = [&](const SpherePoints& map) {
+      ++calls;
+      seen = map;
+      return skip;
+    };
+    Result<SpherePoints> mapped = sphericalMds(e.refs, options, &report);
+    ASSERT_TRUE(mapped.ok());
+    EXPECT_EQ(calls, 1);
+    EXPECT_EQ(seen, *separable);
+    EXPECT_EQ(report.stress.size(), skip ? 3u : 5u);
+    EXPECT_EQ(*mapped, skip ? *separable : *relaxed);
+  }
+  EXPECT_NE(*relaxed, *separable);
+}
+
+TEST(SphericalMds, MapToSphereSkipsTheRelaxationOfAMapFoldedBeyondTheFactor) {
+  const SurfelSet s = surfelizedShape("ellipsoid", 3000);
+  MappingOptions options;
+  options.references = 30;
+  options.topology = false;
+  MappingReport report;
+  // The factor against rebuild_folded: a negative one skips always, a huge one never.
+  for (const double factor : {-1.0, 1e9}) {
+    options.skip_relaxation_factor = factor;
+    ASSERT_TRUE(mapToSphere(s, options, &report).ok());
+    EXPECT_EQ(report.mds.stress.size(), factor < 0.0 ? 3u : 5u) << factor;
+    EXPECT_EQ(report.folded_fraction, 0.0);
+  }
+  // Without fold removal the MDS map is the result: always relaxed.
+  options.remove_folds = false;
+  options.skip_relaxation_factor = -1.0;
+  ASSERT_TRUE(mapToSphere(s, options, &report).ok());
+  EXPECT_EQ(report.mds.stress.size(), 5u);
 }
 
 TEST(SphericalMds, ScaleOptionsFollowTheirDefinitions) {
