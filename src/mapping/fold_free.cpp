@@ -44,8 +44,8 @@
 //    kCoarseTarget surfels (every reference kept), whose graph joins two kept surfels when their
 //    cells in the full graph touch (one multi-source Dijkstra; this keeps the full graph's
 //    topology). Every other surfel is then placed by the first-order (least-squares local) maps
-//    of the nearby kept surfels, the resulting scattered folds are untangled by the penalty alone,
-//    repaired as in 3, and kFineIterations Newton steps of 2 follow on all surfels. If that does
+//    of the nearby kept surfels, the resulting scattered folds are untangled by the penalty alone
+//    (over three rings around the folds left, renewed every kUntangleRound steps), repaired as in 3, and kFineIterations Newton steps of 2 follow on all surfels. If that does
 //    not end fold-free, 1 and 2 run on the full set (up to kDirectHarmonicMax surfels; above, the
 //    multilevel map is kept with its folds, which the report counts).
 //
@@ -1652,11 +1652,11 @@ Result<SpherePoints> foldFreeMap(const SurfelSet& surfels, const SurfelGraph& gr
     if (first) rep.folded_before = foldedFraction(surfels, graph, x);
     log(first ? "prolonged" : "rebuilt-prolonged", x);
     // The first-order extension is only approximately one-to-one where the map is anisotropic:
-    // untangle with everything free before the local repair.
+    // untangle before the local repair.
     // The folds are scattered and small: untangle them by the penalty alone (O(E) a step, short
-    // CG solves), a few rings around each free.
-    // The free set shrinks to the rings around the folds left every kUntangleRound steps: most
-    // folds go in the first steps, and the last few would otherwise cost a step over all of them.
+    // CG solves), three rings around each free. Every kUntangleRound steps the free set shrinks
+    // to the rings around the folds left: most folds go in the first steps, and the last few
+    // would otherwise cost a step over all of them.
     {
       std::vector<uint32_t> near_folds = dilate(graph, badMask(maps, x, 0.0), 3);
       if (!near_folds.empty()) {
