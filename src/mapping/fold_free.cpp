@@ -45,8 +45,9 @@
 //    cells in the full graph touch (one multi-source Dijkstra; this keeps the full graph's
 //    topology). Every other surfel is then placed by the first-order (least-squares local) maps
 //    of the nearby kept surfels, the resulting scattered folds are untangled by the penalty alone
-//    (over three rings around the folds left, renewed every kUntangleRound steps), repaired as in 3, and kFineIterations Newton steps of 2 follow on all surfels. If that does
-//    not end fold-free, 1 and 2 run on the full set (up to kDirectHarmonicMax surfels; above, the
+//    (over three rings around the folds left, renewed every kUntangleRound steps), repaired as
+//    in 3, and kFineIterations Newton steps of 2 follow on all surfels. If that does not end
+//    fold-free, 1 and 2 run on the full set (up to kDirectHarmonicMax surfels; above, the
 //    multilevel map is kept with its folds, which the report counts).
 //
 // Cost: step 2 is O(n·N) per evaluation (n references) plus O(E) per CG product; a few hundred

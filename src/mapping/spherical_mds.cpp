@@ -1104,8 +1104,8 @@ Result<SpherePoints> sphericalMds(const ReferenceSet& refs, const SphericalMdsOp
   rep.stress.push_back({"separable", sum_after * problem.inv_z});
 
   // Steps 4 and 5.
-  const bool skip = options.skip_relaxation && options.skip_relaxation(fromSoa(points));
-  if (options.relax_all && options.relax_iterations > 0 && !skip) {
+  if (options.relax_all && options.relax_iterations > 0 &&
+      !(options.skip_relaxation && options.skip_relaxation(fromSoa(points)))) {
     StressWorkspace ws;
     const CgResult relaxed = conjugateGradient(problem, points, options.relax_iterations, ws);
     rep.stress.back().stress = relaxed.initial_stress;  // the same S_D, by the pass CG compares with
