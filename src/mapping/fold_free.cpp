@@ -45,9 +45,9 @@
 //    cells in the full graph touch (one multi-source Dijkstra; this keeps the full graph's
 //    topology). Every other surfel is then placed by the first-order (least-squares local) maps
 //    of the nearby kept surfels, the resulting scattered folds are untangled by the penalty alone
-//    (over three rings around the folds left, renewed every kUntangleRound steps), repaired as
-//    in 3, and kFineIterations Newton steps of 2 follow on all surfels. If that does not end
-//    fold-free, 1 and 2 run on the full set (up to kDirectHarmonicMax surfels; above, the
+//    (over kUntangleRings rings around the folds left, renewed every kUntangleRound steps),
+//    repaired as in 3, and kFineIterations Newton steps of 2 follow on all surfels. If that does
+//    not end fold-free, 1 and 2 run on the full set (up to kDirectHarmonicMax surfels; above, the
 //    multilevel map is kept with its folds, which the report counts).
 //
 // Cost: step 2 is O(n·N) per evaluation (n references) plus O(E) per CG product; a few hundred
@@ -99,6 +99,7 @@ constexpr std::size_t kMultilevelMin = 20000;  // from this many surfels, solve 
 constexpr std::size_t kCoarseTarget = 5000;    // its size
 constexpr int kFineIterations = 10;            // Newton steps on all surfels after the subset
 constexpr int kUntangleRound = 5;              // Newton steps of the untangling between shrinks of its free set
+constexpr int kUntangleRings = 3;              // graph rings around each fold that the untangling frees
 // Runs that must end fold-free, and the subset's relaxation, whose map every finer step starts
 // from, stop when the energy falls by less than this over ten steps; other relaxations stop at
 // FoldFreeOptions::relax_stop.
@@ -1655,11 +1656,12 @@ Result<SpherePoints> foldFreeMap(const SurfelSet& surfels, const SurfelGraph& gr
     // The first-order extension is only approximately one-to-one where the map is anisotropic:
     // untangle before the local repair.
     // The folds are scattered and small: untangle them by the penalty alone (O(E) a step, short
-    // CG solves), three rings around each free. Every kUntangleRound steps the free set shrinks
-    // to the rings around the folds left: most folds go in the first steps, and the last few
-    // would otherwise cost a step over all of them.
+    // CG solves), kUntangleRings rings around each free. Every kUntangleRound steps the free set
+    // shrinks to the rings around the folds left: most folds go in the first steps, and the last
+    // few would otherwise cost a step over all of them.
     {
-      std::vector<uint32_t> near_folds = dilate(graph, badMask(maps, x, 0.0), 3);
+      auto nearFolds = [&] { return dilate(graph, badMask(maps, x, 0.0), kUntangleRings); };
+      std::vector<uint32_t> near_folds = nearFolds();
       if (!near_folds.empty()) {
         announce("untangling", near_folds.size(), 0.65);
         objective.setPenalty(Penalty::kUntangle);
@@ -1671,7 +1673,7 @@ Result<SpherePoints> foldFreeMap(const SurfelSet& surfels, const SurfelGraph& gr
                                                      [&] { return objective.minQ() > 0.0; });
           if (round.iterations == 0 || objective.minQ() > 0.0) break;
           budget -= round.iterations;
-          near_folds = dilate(graph, badMask(maps, x, 0.0), 3);
+          near_folds = nearFolds();
         }
         minimizer.cg_iterations = 50;
         objective.setStress(true);
