@@ -1145,6 +1145,7 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
   if (options.sphere.empty()) {
     MappingOptions mapping = options.mapping;
     mapping.topology = false;  // wanted only as the evidence of a map that stays folded
+    if (!options.measure_mapping_error) mapping.error_samples = 0;
     if (options.progress)
       mapping.progress = [&](const std::string& step, double done) { options.progress("map: " + step, 0.05 + 0.55 * done); };
     map = mapToSphere(work, mapping, &r.mapping);

@@ -32,7 +32,7 @@ def main():
     stream, report = surfelwave.compress(surfels, bpp=args.bpp)
     print(f"{name}: {report['surfels_in']} surfels -> {len(stream)} bytes ({report['bits_per_surfel']:.3f} bpp), "
           f"grid level {report['level']}, {'local' if report['local_frames'] else 'xyz'} frames, "
-          f"mapping error {report['mapping_error_rms']:.4f}, {report['ms']:.0f} ms")
+          f"map folded on {100 * report['folded_fraction']:.2f} % of the surfels, {report['ms']:.0f} ms")
     if args.out:
         args.out.mkdir(parents=True, exist_ok=True)
         (args.out / f"{name}.sfw").write_bytes(stream)

@@ -100,6 +100,9 @@ struct CompressOptions {
   // D2 errors; a prefix's coarser surface makes local frames lose more).
   DetailFrames frames = DetailFrames::kAuto;
   MappingOptions mapping;
+  // Measure the map's eq. 3 (CompressReport::mapping.mapping_error_rms), which nothing in the codec
+  // uses: mapping.error_samples more Dijkstra runs (0.7 s of 134k surfels' 12 s). Otherwise NaN.
+  bool measure_mapping_error = false;
   // A map computed before (e.g. by `surfelwave map`): one unit vector per surfel. Empty: compress
   // maps the surfels itself with `mapping`. The same map gives the same stream.
   SpherePoints sphere;

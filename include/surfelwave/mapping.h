@@ -6,6 +6,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <functional>
+#include <limits>
 #include <string>
 #include <utility>
 #include <vector>
@@ -160,7 +161,9 @@ struct MappingOptions {
   SurfelGraphOptions graph;  // `components` is ignored: stray pieces are bridged, real pieces refused
   SphericalMdsOptions mds;
   FoldFreeOptions fold_free;
-  std::size_t error_samples = 100;  // surfels of eq. 3
+  // Surfels of eq. 3 (each one more Dijkstra run: 0.7 s of 134k surfels' 10 s map); 0: eq. 3 is
+  // not measured and MappingReport::mapping_error_rms is NaN.
+  std::size_t error_samples = 100;
   // The "topology" step (MappingReport::topology). false: the topology is computed only where the
   // map stays folded, as the evidence of why (in "measures").
   bool topology = true;
@@ -192,7 +195,7 @@ struct MappingReport {
   FoldFreeReport fold_free;
   std::size_t references = 0;
   double folded_fraction = 0.0;
-  double mapping_error_rms = 0.0;
+  double mapping_error_rms = std::numeric_limits<double>::quiet_NaN();  // eq. 3; NaN: not measured
   double ms = 0.0;
   std::vector<StageTime> steps;  // the steps above, in order, with their times
 };

@@ -73,8 +73,10 @@ Result<SphereMap> mapToSphere(const SurfelSet& surfels, const MappingOptions& op
   clock.begin("measures", 0.95);
   r.folded_fraction = foldedFraction(surfels, *graph, map.sphere);
   if (!options.topology && r.folded_fraction > 0.0) r.topology = surfelTopology(surfels, *graph);
-  map.error = mappingError(*graph, map.sphere, map.scale, options.error_samples);
-  r.mapping_error_rms = map.error.rms;
+  if (options.error_samples > 0) {
+    map.error = mappingError(*graph, map.sphere, map.scale, options.error_samples);
+    r.mapping_error_rms = map.error.rms;
+  }
   clock.finish();
   r.ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
   return map;

@@ -275,6 +275,12 @@ TEST(Cli, CompressColourFlagsChooseTheSplitOrTheJointStream) {
   for (const char* key : {"\"split_color\": true", "\"color_share\": 0.3", "\"color_level\": 4", "\"split_trials\": 0",
                           "\"header_bytes\": 155", "\"bytes\": 900"})
     EXPECT_NE(r.out.find(key), std::string::npos) << key << " in " << r.out;
+  EXPECT_NE(r.out.find("\"mapping_error_rms\": null"), std::string::npos) << r.out;  // measured only with --map-error
+  const std::string unmeasured = slurp(out);
+  r = run("compress " + in.string() + " " + out + " --bytes 900 --color-share 0.3 --json --map-error");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_GT(jsonNumber(r.out, "mapping_error_rms"), 0.0) << r.out;
+  EXPECT_EQ(slurp(out), unmeasured);
   r = run("compress " + in.string() + " " + out + " --bytes 900 --joint-color --color-weight 0.2 --json");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_NE(r.out.find("\"split_color\": false"), std::string::npos) << r.out;

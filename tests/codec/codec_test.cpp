@@ -171,6 +171,27 @@ TEST(Codec, SameBytesWithOneAndTwoThreads) {
   EXPECT_EQ(one, two);
 }
 
+// eq. 3 costs compress one Dijkstra run per sample surfel and the file does not depend on it: it is
+// measured only on request, and then equals the map stage's own.
+TEST(Codec, TheMapsEq3IsMeasuredOnlyOnRequestAndChangesNoByte) {
+  CompressOptions options;
+  options.bytes = 500;
+  options.level_offset = 0;
+  CompressReport plain, measured;
+  Result<std::vector<uint8_t>> plain_file = compress(blob(), options, &plain);
+  options.measure_mapping_error = true;
+  Result<std::vector<uint8_t>> measured_file = compress(blob(), options, &measured);
+  ASSERT_TRUE(plain_file.ok() && measured_file.ok());
+  EXPECT_EQ(*plain_file, *measured_file);
+  EXPECT_TRUE(std::isnan(plain.mapping.mapping_error_rms));
+  MappingOptions mapping;
+  mapping.topology = false;
+  MappingReport alone;
+  ASSERT_TRUE(mapToSphere(blob(), mapping, &alone).ok());
+  EXPECT_GT(alone.mapping_error_rms, 0.0);
+  EXPECT_EQ(measured.mapping.mapping_error_rms, alone.mapping_error_rms);
+}
+
 // The area warp (off by default) on a closed surface: it runs its steps, evens the density out,
 // changes the stream, decodes to the whole grid, and gives the same bytes with one thread and with
 // two. It is not free: this blob's map crushes nothing, and the warp raised the RMS distance from
