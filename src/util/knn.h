@@ -1,4 +1,10 @@
 // Internal: a k-d tree over 3-D points (nanoflann), shared by the stages that need neighbours.
+// After the build the points are copied in the tree's leaf order, so that a search reads each
+// leaf's points from consecutive memory instead of gathering them from the caller's order (a
+// decoded grid lists its vertices coarse level first, scattered over the surface): at 1.28M
+// points most of a nearest-neighbour query's time was cache misses. The tree, the order of its
+// visits and every distance are those of a tree over the caller's array, so results do not
+// change (ties included); indices are the caller's.
 #pragma once
 
 #include <Eigen/Core>
@@ -11,13 +17,21 @@ namespace surfelwave {
 
 class PointKdTree {
  public:
-  // `points` must outlive the tree and not change while it is used.
+  // The tree keeps its own copy of `points` (built in the constructor, which nanoflann's does).
   explicit PointKdTree(const std::vector<Eigen::Vector3d>& points)
       : adaptor_{&points}, index_(3, adaptor_, nanoflann::KDTreeSingleIndexAdaptorParams(16)) {
-    index_.buildIndex();
+    original_ = index_.vAcc;
+    leaf_ordered_.resize(original_.size());
+    for (std::size_t k = 0; k < original_.size(); ++k) {
+      leaf_ordered_[k] = points[original_[k]];
+      index_.vAcc[k] = static_cast<uint32_t>(k);
+    }
+    adaptor_.points = &leaf_ordered_;
   }
+  PointKdTree(const PointKdTree&) = delete;
+  PointKdTree& operator=(const PointKdTree&) = delete;
 
-  std::size_t size() const { return adaptor_.points->size(); }
+  std::size_t size() const { return leaf_ordered_.size(); }
 
   // The k nearest points to q (including q itself when it is a data point), nearest first.
   // Writes min(k, size()) entries; returns that count. Distances are squared.
@@ -25,7 +39,9 @@ class PointKdTree {
     nanoflann::KNNResultSet<double, uint32_t> result(k);
     result.init(indices, dist2);
     index_.findNeighbors(result, q.data(), nanoflann::SearchParams());
-    return result.size();
+    const std::size_t found = result.size();
+    for (std::size_t i = 0; i < found; ++i) indices[i] = original_[indices[i]];
+    return found;
   }
 
   // All points within `radius` of q (unsorted). `out` is reused to avoid allocation.
@@ -34,16 +50,29 @@ class PointKdTree {
     nanoflann::SearchParams params;
     params.sorted = false;
     index_.radiusSearch(q.data(), radius * radius, out, params);
+    for (auto& hit : out) hit.first = original_[hit.first];
   }
 
   // A search with a caller-defined nanoflann result set (addPoint / worstDist / full / size,
   // distances squared), e.g. "nearest point that satisfies a predicate".
   template <class ResultSet>
   void search(const Eigen::Vector3d& q, ResultSet& result) const {
-    index_.findNeighbors(result, q.data(), nanoflann::SearchParams());
+    InCallerIndices<ResultSet> remapped{result, original_.data()};
+    index_.findNeighbors(remapped, q.data(), nanoflann::SearchParams());
   }
 
  private:
+  // A result set that receives the caller's indices.
+  template <class ResultSet>
+  struct InCallerIndices {
+    ResultSet& inner;
+    const uint32_t* original;
+    std::size_t size() const { return inner.size(); }
+    bool full() const { return inner.full(); }
+    double worstDist() const { return inner.worstDist(); }
+    bool addPoint(double dist2, uint32_t index) { return inner.addPoint(dist2, original[index]); }
+  };
+
   struct Adaptor {
     const std::vector<Eigen::Vector3d>* points;
     std::size_t kdtree_get_point_count() const { return points->size(); }
@@ -55,6 +84,8 @@ class PointKdTree {
 
   Adaptor adaptor_;
   Index index_;
+  std::vector<uint32_t> original_;             // leaf-order position k holds the caller's point original_[k]
+  std::vector<Eigen::Vector3d> leaf_ordered_;  // the points in leaf order; the adaptor reads these once built
 };
 
 }  // namespace surfelwave
