@@ -472,8 +472,10 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
   for (std::size_t v = 0; v < grid_positions.size(); ++v)
     grid_positions[v] = center + double(header.scale) * signal->block<1, 3>(Eigen::Index(v), 0).transpose();
   const PointKdTree surfel_tree(work.position);
-  r.flipped_grid_fraction = flippedTriangleFraction(work, surfel_tree, grid_positions, grid->triangles(level));
-  if (options.sphere.empty() && r.mapping.folded_fraction > kMaxFoldedFraction && !options.allow_folds) {
+  const bool refused = options.sphere.empty() && r.mapping.folded_fraction > kMaxFoldedFraction && !options.allow_folds;
+  if (options.measure_map_quality || refused)
+    r.flipped_grid_fraction = flippedTriangleFraction(work, surfel_tree, grid_positions, grid->triangles(level));
+  if (refused) {
     char evidence[160];
     std::snprintf(evidence, sizeof evidence, "%.1f %% of the surfels and %.1f %% of the grid triangles",
                   100.0 * r.mapping.folded_fraction, 100.0 * r.flipped_grid_fraction);
@@ -1145,7 +1147,7 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
   if (options.sphere.empty()) {
     MappingOptions mapping = options.mapping;
     mapping.topology = false;  // wanted only as the evidence of a map that stays folded
-    if (!options.measure_mapping_error) mapping.error_samples = 0;
+    if (!options.measure_map_quality) mapping.error_samples = 0;
     if (options.progress)
       mapping.progress = [&](const std::string& step, double done) { options.progress("map: " + step, 0.05 + 0.55 * done); };
     map = mapToSphere(work, mapping, &r.mapping);

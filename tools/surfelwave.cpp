@@ -542,7 +542,7 @@ struct CompressArgs {
   bool keep_outliers = false;
   bool no_refine = false;
   bool allow_folds = false;
-  bool map_error = false;
+  bool map_quality = false;
   bool xyz_details = false, local_frames = false;
   double area_warp = 0.2;
   std::string sphere;  // a `map` output whose u_x u_y u_z are used instead of mapping again
@@ -596,7 +596,7 @@ sw::Result<std::vector<uint8_t>> compressToFile(const CompressArgs& a, const sw:
   options.drop_outliers = !a.keep_outliers;
   options.refine_hint = !a.no_refine;
   options.allow_folds = a.allow_folds;
-  options.measure_mapping_error = a.map_error;
+  options.measure_map_quality = a.map_quality;
   options.area_warp = a.area_warp;
   options.frames = a.xyz_details     ? sw::DetailFrames::kXyz
                    : a.local_frames ? sw::DetailFrames::kLocal
@@ -1219,8 +1219,9 @@ std::pair<CLI::Option*, CLI::Option*> addCodecFlags(CLI::App* command, CompressA
       ->check(CLI::IsMember({"auto", "-3", "-2", "-1", "0", "1", "2", "3"}));
   command->add_flag("--allow-folds", args.allow_folds,
                     "Code a surface that is not genus 0 (or whose map stays folded) anyway");
-  command->add_flag("--map-error", args.map_error,
-                    "Measure the map's eq. 3 for the report (mapping_error_rms; 100 more Dijkstra runs, else null)");
+  command->add_flag("--map-quality", args.map_quality,
+                    "Measure the map's quality for the report: eq. 3 (mapping_error_rms; 100 more Dijkstra runs) and "
+                    "the grid's flipped triangles (flipped_grid_fraction); else both null");
   command->add_flag("--no-trim", args.no_trim, "Keep the grid over the input's holes (no hole mask)");
   command->add_flag("--keep-outliers", args.keep_outliers,
                     "Send no outlier mask: the decoder keeps the decoded vertices that lie far off the input");

@@ -100,9 +100,11 @@ struct CompressOptions {
   // D2 errors; a prefix's coarser surface makes local frames lose more).
   DetailFrames frames = DetailFrames::kAuto;
   MappingOptions mapping;
-  // Measure the map's eq. 3 (CompressReport::mapping.mapping_error_rms), which nothing in the codec
-  // uses: mapping.error_samples more Dijkstra runs (0.7 s of 134k surfels' 12 s). Otherwise NaN.
-  bool measure_mapping_error = false;
+  // Measure the map's quality for the report, which nothing in the file depends on: eq. 3
+  // (CompressReport::mapping.mapping_error_rms; mapping.error_samples more Dijkstra runs, 0.7 s of
+  // 134k surfels' 12 s) and the grid's flipped triangles (flipped_grid_fraction; a nearest-surfel
+  // query per grid triangle, 3.5 s at 1.28M surfels). Otherwise both are NaN.
+  bool measure_map_quality = false;
   // A map computed before (e.g. by `surfelwave map`): one unit vector per surfel. Empty: compress
   // maps the surfels itself with `mapping`. The same map gives the same stream.
   SpherePoints sphere;
@@ -126,7 +128,9 @@ struct CompressReport {
   MappingReport mapping;
   std::size_t resample_fallback = 0;  // grid vertices outside every Shepard radius
   bool local_frames = false;          // the geometry details were coded in local frames
-  double flipped_grid_fraction = 0.0; // grid triangles facing against the surface when pulled back
+  // Grid triangles facing against the surface when pulled back (NaN unless measure_map_quality or
+  // the map is refused as folded).
+  double flipped_grid_fraction = std::numeric_limits<double>::quiet_NaN();
   int area_warp_steps = 0;             // steps the warp took (0: no warp)
   int area_warp_halvings = 0;          // step halvings that kept every warp grid triangle positive
   bool area_warp_used = false;         // the file is coded on the warped map (the level search

@@ -275,11 +275,13 @@ TEST(Cli, CompressColourFlagsChooseTheSplitOrTheJointStream) {
   for (const char* key : {"\"split_color\": true", "\"color_share\": 0.3", "\"color_level\": 4", "\"split_trials\": 0",
                           "\"header_bytes\": 155", "\"bytes\": 900"})
     EXPECT_NE(r.out.find(key), std::string::npos) << key << " in " << r.out;
-  EXPECT_NE(r.out.find("\"mapping_error_rms\": null"), std::string::npos) << r.out;  // measured only with --map-error
+  for (const char* key : {"\"mapping_error_rms\": null", "\"flipped_grid_fraction\": null"})  // only with --map-quality
+    EXPECT_NE(r.out.find(key), std::string::npos) << key << " in " << r.out;
   const std::string unmeasured = slurp(out);
-  r = run("compress " + in.string() + " " + out + " --bytes 900 --color-share 0.3 --json --map-error");
+  r = run("compress " + in.string() + " " + out + " --bytes 900 --color-share 0.3 --json --map-quality");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_GT(jsonNumber(r.out, "mapping_error_rms"), 0.0) << r.out;
+  EXPECT_EQ(jsonNumber(r.out, "flipped_grid_fraction"), 0.0) << r.out;
   EXPECT_EQ(slurp(out), unmeasured);
   r = run("compress " + in.string() + " " + out + " --bytes 900 --joint-color --color-weight 0.2 --json");
   ASSERT_EQ(r.exit_code, 0) << r.err;

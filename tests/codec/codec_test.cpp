@@ -171,19 +171,22 @@ TEST(Codec, SameBytesWithOneAndTwoThreads) {
   EXPECT_EQ(one, two);
 }
 
-// eq. 3 costs compress one Dijkstra run per sample surfel and the file does not depend on it: it is
-// measured only on request, and then equals the map stage's own.
-TEST(Codec, TheMapsEq3IsMeasuredOnlyOnRequestAndChangesNoByte) {
+// eq. 3 costs compress one Dijkstra run per sample surfel and the grid's flipped fraction a query
+// per grid triangle, and the file depends on neither: they are measured only on request, and eq. 3
+// then equals the map stage's own.
+TEST(Codec, TheMapsQualityIsMeasuredOnlyOnRequestAndChangesNoByte) {
   CompressOptions options;
   options.bytes = 500;
   options.level_offset = 0;
   CompressReport plain, measured;
   Result<std::vector<uint8_t>> plain_file = compress(blob(), options, &plain);
-  options.measure_mapping_error = true;
+  options.measure_map_quality = true;
   Result<std::vector<uint8_t>> measured_file = compress(blob(), options, &measured);
   ASSERT_TRUE(plain_file.ok() && measured_file.ok());
   EXPECT_EQ(*plain_file, *measured_file);
   EXPECT_TRUE(std::isnan(plain.mapping.mapping_error_rms));
+  EXPECT_TRUE(std::isnan(plain.flipped_grid_fraction));
+  EXPECT_EQ(measured.flipped_grid_fraction, 0.0);  // the blob's map is fold-free
   MappingOptions mapping;
   mapping.topology = false;
   MappingReport alone;

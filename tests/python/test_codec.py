@@ -16,7 +16,7 @@ OPTION_SETS = [
      ["--bytes", 900, "--local-frames", "--joint-color", "--color-weight", 0.3]),
     ({"bytes": 800, "color_share": 0.4, "color_level_offset": 1, "snap_plane": 2.0},
      ["--bytes", 800, "--color-share", 0.4, "--color-level-offset", 1, "--snap-plane", 2.0]),
-    ({"bytes": 700, "color_importance": 0.1, "map_error": True}, ["--bytes", 700, "--color-importance", 0.1, "--map-error"]),
+    ({"bytes": 700, "color_importance": 0.1, "map_quality": True}, ["--bytes", 700, "--color-importance", 0.1, "--map-quality"]),
 ]
 
 # Keys whose values are timings or process measures, not results.
@@ -91,12 +91,12 @@ def test_compress_of_arrays_or_of_a_dict_is_the_cli_stream(blob, cli_stream):
     assert surfelwave.compress(as_bytes, bytes=600)[0] == data
 
 
-def test_the_map_error_is_measured_only_on_request(blob, cli_stream):
+def test_the_map_quality_is_measured_only_on_request(blob, cli_stream):
     out, cli_report = cli_stream
-    data, report = surfelwave.compress(blob, bytes=600, map_error=True)
+    data, report = surfelwave.compress(blob, bytes=600, map_quality=True)
     assert data == out.read_bytes()
-    assert cli_report["mapping_error_rms"] is None
-    assert 0.0 < report["mapping_error_rms"] < 0.5
+    assert cli_report["mapping_error_rms"] is None and cli_report["flipped_grid_fraction"] is None
+    assert 0.0 < report["mapping_error_rms"] < 0.5 and report["flipped_grid_fraction"] == 0.0
 
 
 def test_the_stream_does_not_depend_on_the_thread_count(blob, cli_stream):
