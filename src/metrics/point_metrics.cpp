@@ -40,15 +40,28 @@ double colourPsnr(double mse) {
 }
 
 // Each point's nearest point of the tree's set. The queries run in Morton order, so that
-// consecutive searches walk the same leaves (a decoded grid lists its vertices coarse level first).
-std::vector<uint32_t> nearestOf(const std::vector<Eigen::Vector3d>& points, const PointKdTree& tree) {
+// consecutive searches walk the same leaves (a decoded grid lists its vertices coarse level first),
+// and each search starts within the distance from its point to the previous query's answer.
+std::vector<uint32_t> nearestOf(const std::vector<Eigen::Vector3d>& points, const std::vector<Eigen::Vector3d>& set,
+                                const PointKdTree& tree) {
   std::vector<uint32_t> nearest(points.size());
   const std::vector<uint32_t> order = mortonOrder(points);
-#pragma omp parallel for schedule(static)
-  for (std::size_t k = 0; k < points.size(); ++k) {
-    const uint32_t i = order[k];
-    double dist2 = 0.0;
-    tree.knn(points[i], 1, &nearest[i], &dist2);
+#pragma omp parallel
+  {
+    bool seeded = false;
+    uint32_t previous = 0;
+#pragma omp for schedule(static)
+    for (std::size_t k = 0; k < points.size(); ++k) {
+      const uint32_t i = order[k];
+      double dist2 = 0.0;
+      if (seeded) {
+        nearest[i] = tree.nearestWithin(points[i], (points[i] - set[previous]).squaredNorm(), &dist2);
+      } else {
+        tree.knn(points[i], 1, &nearest[i], &dist2);
+        seeded = true;
+      }
+      previous = nearest[i];
+    }
   }
   return nearest;
 }
@@ -201,7 +214,7 @@ Result<PointMetrics> PointMetricsReference::against(const SurfelSet& test, D2Nor
   // Each reference point's nearest test point serves the normal transfer and D2 of reference → test.
   // (The tree keeps the test points in their own order: among points at equal distance, as a
   // quantised cloud's duplicates are, the search's order picks one, and pc_error's is the file's.)
-  const std::vector<uint32_t> nearest_test = nearestOf(reference.position, PointKdTree(test.position));
+  const std::vector<uint32_t> nearest_test = nearestOf(reference.position, test.position, PointKdTree(test.position));
   if (normals == D2Normals::kOwn || r.normal_source == NormalSource::kNone) {
     Result<NormalSource> test_source = normalsFor(test, test_storage, test_normals);
     if (!test_source.ok()) return test_source.status();
@@ -213,7 +226,7 @@ Result<PointMetrics> PointMetricsReference::against(const SurfelSet& test, D2Nor
   }
   m.ref_to_test =
       directedMetrics(reference.position, reference.color, nearest_test, test.position, *test_normals, test.color);
-  m.test_to_ref = directedMetrics(test.position, test.color, nearestOf(test.position, *r.tree), reference.position,
+  m.test_to_ref = directedMetrics(test.position, test.color, nearestOf(test.position, reference.position, *r.tree), reference.position,
                                   *r.normals, reference.color);
 
   const DirectedPointMetrics &a = m.ref_to_test, &b = m.test_to_ref;

@@ -44,6 +44,22 @@ class PointKdTree {
     return found;
   }
 
+  // The nearest point to q (knn(q, 1)) when its squared distance is known to be at most `bound2`,
+  // e.g. from the answer to a nearby query: the search starts with that radius and prunes more, and
+  // the answer is knn's, ties included (it skips only subtrees whose points are all farther than
+  // the bound, and among points at the nearest distance the first one it meets wins, as in knn).
+  uint32_t nearestWithin(const Eigen::Vector3d& q, double bound2, double* dist2) const {
+    BoundedNearest result{bound2 * (1.0 + 1e-9) + 1e-300};  // strictly above the bound's rounding
+    index_.findNeighbors(result, q.data(), nanoflann::SearchParams());
+    if (result.index == kNone) {  // the bound was wrong: fall back to the plain search
+      uint32_t index = 0;
+      knn(q, 1, &index, dist2);
+      return index;
+    }
+    *dist2 = result.worst;
+    return original_[result.index];
+  }
+
   // All points within `radius` of q (unsorted). `out` is reused to avoid allocation.
   void radius(const Eigen::Vector3d& q, double radius, std::vector<std::pair<uint32_t, double>>& out) const {
     out.clear();
@@ -62,6 +78,23 @@ class PointKdTree {
   }
 
  private:
+  static constexpr uint32_t kNone = UINT32_MAX;
+  // k = 1 with a starting radius; a point replaces the best only when strictly nearer, as in
+  // nanoflann's KNNResultSet.
+  struct BoundedNearest {
+    double worst;
+    uint32_t index = kNone;
+    std::size_t size() const { return index == kNone ? 0 : 1; }
+    bool full() const { return true; }
+    double worstDist() const { return worst; }
+    bool addPoint(double dist2, uint32_t i) {
+      if (dist2 < worst) {
+        worst = dist2;
+        index = i;
+      }
+      return true;
+    }
+  };
   // A result set that receives the caller's indices.
   template <class ResultSet>
   struct InCallerIndices {

@@ -80,5 +80,31 @@ TEST(PointKdTree, AnswersInTheCallersIndices) {
   EXPECT_EQ(even.best, *std::find_if(expected.begin(), expected.end(), [](uint32_t i) { return i % 2 == 0; }));
 }
 
+// A search that starts within a bound on the nearest distance gives knn's answer, ties included:
+// the points below come in exact duplicates, so every query has two nearest points.
+TEST(PointKdTree, ABoundedNearestSearchGivesTheSameAnswerAsKnn) {
+  std::vector<Eigen::Vector3d> points = randomPoints(3000, 11);
+  const std::size_t n = points.size();
+  for (std::size_t i = 0; i < n; ++i) points.push_back(points[i]);
+  const PointKdTree tree(points);
+  int ties = 0;
+  for (const Eigen::Vector3d& q : randomPoints(300, 12)) {
+    uint32_t expected = 0;
+    double expected2 = 0.0;
+    tree.knn(q, 1, &expected, &expected2);
+    const uint32_t twin = expected < n ? expected + uint32_t(n) : expected - uint32_t(n);
+    ties += (points[twin] - q).squaredNorm() == expected2;
+    for (double slack : {0.0, 1e-3, 0.1, 10.0}) {
+      double dist2 = -1.0;
+      EXPECT_EQ(tree.nearestWithin(q, expected2 + slack, &dist2), expected) << slack;
+      EXPECT_EQ(dist2, expected2);
+    }
+    // A bound below the truth (a caller's mistake) still finds the nearest point.
+    double dist2 = -1.0;
+    EXPECT_EQ(tree.nearestWithin(q, 0.25 * expected2, &dist2), expected);
+  }
+  EXPECT_EQ(ties, 300);
+}
+
 }  // namespace
 }  // namespace surfelwave
