@@ -103,7 +103,7 @@ struct CompressOptions {
   // Measure the map's quality for the report, which nothing in the file depends on: eq. 3
   // (CompressReport::mapping.mapping_error_rms; mapping.error_samples more Dijkstra runs, 0.7 s of
   // 134k surfels' 12 s) and the grid's flipped triangles (flipped_grid_fraction; a nearest-surfel
-  // query per grid triangle, 3.5 s at 1.28M surfels). Otherwise both are NaN.
+  // query per grid triangle, 3.1 s at 1.28M surfels). Otherwise both are NaN.
   bool measure_map_quality = false;
   // A map computed before (e.g. by `surfelwave map`): one unit vector per surfel. Empty: compress
   // maps the surfels itself with `mapping`. The same map gives the same stream.

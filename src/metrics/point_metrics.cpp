@@ -41,9 +41,11 @@ double colourPsnr(double mse) {
 
 // Each point's nearest point of the tree's set. The queries run in Morton order, so that
 // consecutive searches walk the same leaves (a decoded grid lists its vertices coarse level first),
-// and each search starts within the distance from its point to the previous query's answer.
-std::vector<uint32_t> nearestOf(const std::vector<Eigen::Vector3d>& points, const std::vector<Eigen::Vector3d>& set,
-                                const PointKdTree& tree) {
+// and each search starts within the distance from its point to the previous query's answer
+// (`tree_points`, the points the tree was built over; a bound from the previous nearest distance
+// plus the step between the queries prunes less and measured slower).
+std::vector<uint32_t> nearestOf(const std::vector<Eigen::Vector3d>& points,
+                                const std::vector<Eigen::Vector3d>& tree_points, const PointKdTree& tree) {
   std::vector<uint32_t> nearest(points.size());
   const std::vector<uint32_t> order = mortonOrder(points);
 #pragma omp parallel
@@ -55,7 +57,7 @@ std::vector<uint32_t> nearestOf(const std::vector<Eigen::Vector3d>& points, cons
       const uint32_t i = order[k];
       double dist2 = 0.0;
       if (seeded) {
-        nearest[i] = tree.nearestWithin(points[i], (points[i] - set[previous]).squaredNorm(), &dist2);
+        nearest[i] = tree.nearestWithin(points[i], (points[i] - tree_points[previous]).squaredNorm(), &dist2);
       } else {
         tree.knn(points[i], 1, &nearest[i], &dist2);
         seeded = true;
@@ -212,7 +214,7 @@ Result<PointMetrics> PointMetricsReference::against(const SurfelSet& test, D2Nor
   std::vector<Eigen::Vector3d> test_storage;
   const std::vector<Eigen::Vector3d>* test_normals = nullptr;
   // Each reference point's nearest test point serves the normal transfer and D2 of reference → test.
-  // (The tree keeps the test points in their own order: among points at equal distance, as a
+  // (The tree is built over the test points in their own order: among points at equal distance, as a
   // quantised cloud's duplicates are, the search's order picks one, and pc_error's is the file's.)
   const std::vector<uint32_t> nearest_test = nearestOf(reference.position, test.position, PointKdTree(test.position));
   if (normals == D2Normals::kOwn || r.normal_source == NormalSource::kNone) {

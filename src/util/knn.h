@@ -17,7 +17,7 @@ namespace surfelwave {
 
 class PointKdTree {
  public:
-  // The tree keeps its own copy of `points` (built in the constructor, which nanoflann's does).
+  // Builds the tree over `points` and keeps its own copy of them: `points` may change or go after.
   explicit PointKdTree(const std::vector<Eigen::Vector3d>& points)
       : adaptor_{&points}, index_(3, adaptor_, nanoflann::KDTreeSingleIndexAdaptorParams(16)) {
     original_ = index_.vAcc;
