@@ -141,6 +141,17 @@ Result<SpherePoints> foldFreeMap(const SurfelSet& surfels, const SurfelGraph& gr
                                  double scale, SpherePoints sphere, const FoldFreeOptions& options = {},
                                  FoldFreeReport* report = nullptr);
 
+// Smooths a map at the scale of the surfel spacing without folding it (a departure from the
+// paper). Each surfel's map point fits its own graph distances (spherical MDS, the stress of
+// foldFreeMap), tied to its neighbours' by nothing or by the conformality barrier alone, and the
+// untangling of foldFreeMap's multilevel path moves points by a penalty alone; the map is
+// therefore rough at the spacing's scale, and the resampling reads the surface through it.
+// `sweeps` Jacobi sweeps x_i ← (x_i + Σ_j w_ij x_j) / |…| with Σ_j w_ij x_j the value at p_i of the
+// least-squares affine fit (in p_i's tangent plane) to the neighbours' map points, so that maps
+// linear at that scale do not move; each sweep is undone wherever it would fold or degenerate a
+// surfel (q ≤ 0) that was not, with that surfel's neighbours. Returns the moves undone.
+std::size_t smoothSphereMap(const SurfelSet& surfels, const SurfelGraph& graph, int sweeps, SpherePoints& sphere);
+
 // ---- The whole stage (src/mapping/map_to_sphere.cpp) ----
 
 
@@ -161,6 +172,8 @@ struct MappingOptions {
   SurfelGraphOptions graph;  // `components` is ignored: stray pieces are bridged, real pieces refused
   SphericalMdsOptions mds;
   FoldFreeOptions fold_free;
+  // Sweeps of smoothSphereMap on the map (after the fold removal); 0: none.
+  int smoothing_sweeps = 15;
   // Surfels of eq. 3 (each one more Dijkstra run: 0.7 s of 134k surfels' 10 s map); 0: eq. 3 is
   // not measured and MappingReport::mapping_error_rms is NaN.
   std::size_t error_samples = 100;
@@ -168,7 +181,7 @@ struct MappingOptions {
   // map stays folded, as the evidence of why (in "measures").
   bool topology = true;
   // At the start of each step ("graph", "topology", "references", "spherical MDS", "fold-free map",
-  // "measures"), with the fraction of the map's work done before it (typical shares, not timed).
+  // "smoothing", "measures"), with the fraction of the map's work done before it (typical shares, not timed).
   ProgressCallback progress;
 };
 

@@ -1225,6 +1225,111 @@ class HarmonicStart {
   double floor_ = 0.0;
 };
 
+// ---- Smoothing that keeps the orientation (smoothSphereMap) ----
+
+// Jacobi sweeps x_i ← (x_i + Σ_j w_ij x_j) / |…|, each undone where it would leave a surfel folded or degenerate
+// (q ≤ 0) that was not: such a surfel and its graph neighbours keep their positions, which can
+// fold another, so the check repeats around what was undone until nothing folds. Returns the
+// number of moves undone.
+std::size_t smoothKeepingOrientation(const SurfelSet& surfels, const LocalMaps& maps, int sweeps, SpherePoints& x) {
+  const SurfelGraph& graph = *maps.graph;
+  const std::size_t n = x.size();
+  // The value at p_i of the least-squares affine fit x_j ≈ c + M a_j over the neighbours (a_j the
+  // tangent-plane offsets p_j − p_i), a fixed combination Σ_j w_ij x_j: w_ij = 1/m − (a_j − ā)ᵀ C⁻¹ ā
+  // with C = Σ (a_j − ā)(a_j − ā)ᵀ. It reproduces maps linear in the tangent plane, which the
+  // mean of the neighbours does not where they are unevenly spread (it then roughens a smooth map).
+  std::vector<double> weight(graph.targets.size());
+  std::vector<Vec2> offset(graph.targets.size());
+#pragma omp parallel for schedule(static) if (n >= kParallelMin)
+  for (std::size_t i = 0; i < n; ++i) {
+    const uint32_t begin = graph.offsets[i], end = graph.offsets[i + 1];
+    if (begin == end) continue;
+    const double m = static_cast<double>(end - begin);
+    Vec3 e1, e2;
+    tangentBasis(surfels.normal[i], e1, e2);
+    Vec2 mean = Vec2::Zero();
+    for (uint32_t k = begin; k < end; ++k) {
+      const Vec3 d = surfels.position[graph.targets[k]] - surfels.position[i];
+      offset[k] = Vec2(d.dot(e1), d.dot(e2));
+      mean += offset[k] / m;
+    }
+    Eigen::Matrix2d spread = Eigen::Matrix2d::Zero();
+    for (uint32_t k = begin; k < end; ++k) spread += (offset[k] - mean) * (offset[k] - mean).transpose();
+    const double det = spread.determinant(), trace = spread.trace();
+    const Vec2 pull = trace > 0.0 && det > 1e-8 * trace * trace ? Vec2(spread.inverse() * mean) : Vec2::Zero();
+    for (uint32_t k = begin; k < end; ++k) weight[k] = 1.0 / m - (offset[k] - mean).dot(pull);
+  }
+  SpherePoints y(n);
+  std::vector<uint32_t> check(n), next;
+  std::vector<uint8_t> bad(n);
+  std::vector<uint32_t> stamp(n, 0);  // round + 1 of the last visit: no clearing between rounds
+  uint32_t round = 0;
+  std::size_t undone = 0;
+  for (int sweep = 0; sweep < sweeps; ++sweep) {
+#pragma omp parallel for schedule(static) if (n >= kParallelMin)
+    for (std::size_t i = 0; i < n; ++i) {
+      Vec3 mean = Vec3::Zero();
+      for (uint32_t k = graph.offsets[i]; k < graph.offsets[i + 1]; ++k) mean += weight[k] * x[graph.targets[k]];
+      const Vec3 moved = x[i] + mean;
+      y[i] = moved.squaredNorm() > 0.0 ? moved.normalized() : x[i];
+    }
+    check.resize(n);
+    std::iota(check.begin(), check.end(), 0u);
+    while (!check.empty()) {
+#pragma omp parallel for schedule(static) if (check.size() >= kParallelMin)
+      for (std::size_t c = 0; c < check.size(); ++c) {
+        const uint32_t i = check[c];
+        bad[c] = maps.active[i] && !(conformalityAt(maps, y, i) > 0.0);
+      }
+      // Undo the bad surfels and their neighbours, then check around them again.
+      ++round;
+      next.clear();
+      auto visit = [&](uint32_t j) {
+        if (stamp[j] == round) return;
+        stamp[j] = round;
+        next.push_back(j);
+      };
+      std::size_t undone_now = 0;
+      for (std::size_t c = 0; c < check.size(); ++c) {
+        if (!bad[c]) continue;
+        const uint32_t i = check[c];
+        auto undo = [&](uint32_t j) {
+          if (y[j] == x[j]) return;
+          y[j] = x[j];
+          ++undone_now;
+          visit(j);
+          for (uint32_t l : graph.neighbours(j)) visit(l);
+        };
+        undo(i);
+        for (uint32_t j : graph.neighbours(i)) undo(j);
+      }
+      undone += undone_now;
+      // Nothing undone: whatever is still bad was bad before the sweep, with its neighbourhood.
+      if (undone_now == 0) break;
+      std::sort(next.begin(), next.end());
+      check.swap(next);
+    }
+    std::swap(x, y);
+  }
+  return undone;
+}
+
+}  // namespace
+
+std::size_t smoothSphereMap(const SurfelSet& surfels, const SurfelGraph& graph, int sweeps, SpherePoints& sphere) {
+  if (sweeps <= 0 || sphere.size() != graph.vertexCount() || surfels.size() != sphere.size() || !surfels.hasNormals())
+    return 0;
+  const LocalMaps maps = buildLocalMaps(surfels, graph);
+  // A map mirrored as a whole is no fold: smooth it in the orientation of its majority.
+  const auto [positive, negative] = orientationCounts(maps, sphere);
+  if (negative > positive) mirror(sphere);
+  const std::size_t undone = smoothKeepingOrientation(surfels, maps, sweeps, sphere);
+  if (negative > positive) mirror(sphere);
+  return undone;
+}
+
+namespace {
+
 // ---- Step 3: local repair ----
 
 std::vector<uint32_t> dilate(const SurfelGraph& graph, std::vector<uint8_t> mask, int rings) {

@@ -195,7 +195,7 @@ TEST(Cli, MapWritesUnitVectorsAndErrorsAndRefusesTwoPieces) {
   // Each step is timed in the JSON and announced on stderr, in order.
   std::size_t json_at = r.out.find("\"steps\": {"), err_at = 0;
   ASSERT_NE(json_at, std::string::npos) << r.out;
-  for (const char* step : {"graph", "topology", "references", "spherical MDS", "fold-free map", "measures"}) {
+  for (const char* step : {"graph", "topology", "references", "spherical MDS", "fold-free map", "smoothing", "measures"}) {
     json_at = r.out.find("\"" + std::string(step) + "\": ", json_at);
     EXPECT_NE(json_at, std::string::npos) << step << " in " << r.out;
     err_at = r.err.find("] map: " + std::string(step) + "\n", err_at);

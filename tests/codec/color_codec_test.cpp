@@ -48,6 +48,12 @@ double combinedDistortion(const SurfelSet& reference, const SurfelSet& decoded, 
          importance * std::max(m->ref_to_test.y_mse, m->test_to_ref.y_mse);
 }
 
+bool hasStage(const CompressReport& report, const std::string& name) {
+  for (const StageTime& stage : report.stages)
+    if (stage.stage == name) return true;
+  return false;
+}
+
 TEST(ColorCodec, ByDefaultColourHasItsOwnStreamAndTheBudgetIsExact) {
   CompressOptions options;
   options.bytes = 1600;
@@ -64,8 +70,10 @@ TEST(ColorCodec, ByDefaultColourHasItsOwnStreamAndTheBudgetIsExact) {
   const SurfelSet out = decodeOrFail(file);
   ASSERT_TRUE(out.hasColors());
   // The grid level is chosen on the geometry: J = 5 with and without the area warp, then J − 1,
-  // and the other map on J − 1 when that wins.
-  EXPECT_EQ(report.level_trials, report.level < 5 ? 4 : 3);
+  // and the other map on J − 1 when that wins (the geometry is then tried on the colour grid too,
+  // which may take the file back to J).
+  const bool took_coarser = report.level < 5 || hasStage(report, "geometry on the colour grid");
+  EXPECT_EQ(report.level_trials, took_coarser ? 4 : 3);
   // Colour is never sampled on a grid coarser than J = 5 (the first with more vertices than the
   // blob's 3000 surfels), and the decoder puts out one surfel per colour grid vertex.
   EXPECT_EQ(report.color_level, std::max(report.level, 5));
@@ -265,12 +273,6 @@ double d2Mse(const SurfelSet& reference, const SurfelSet& decoded) {
   return std::max(m->ref_to_test.d2_mse, m->test_to_ref.d2_mse) / (m->peak * m->peak);
 }
 
-bool hasStage(const CompressReport& report, const std::string& name) {
-  for (const StageTime& stage : report.stages)
-    if (stage.stage == name) return true;
-  return false;
-}
-
 TEST(ColorCodec, TheAutomaticSnapReachKeepsTheBetterOfTheTwo) {
   CompressOptions options;
   options.bytes = 6000;
@@ -323,8 +325,9 @@ double distortionAtLevelOffset(CompressOptions options, int level_offset) {
 }
 
 TEST(ColorCodec, WhereTheGeometryWouldBeRefinedTheColourGridsOwnLevelIsTriedToo) {
-  // The level search takes level 4 for the blob's geometry; colour is on level 5 (J) at least.
-  for (std::size_t bytes : {800, 2400}) {
+  // At these budgets the level search takes level 4 for the blob's geometry; colour is on level 5
+  // (J) at least, and the geometry on level 5 does better (at 800 or 2400 bytes it does not).
+  for (std::size_t bytes : {1000, 2800}) {
     CompressOptions options;
     options.bytes = bytes;
     CompressReport report;

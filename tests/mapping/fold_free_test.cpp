@@ -137,6 +137,68 @@ TEST(FoldFree, TheStepLogCountsTimeAndNewtonStepsAndALooserStopTakesFewerSteps) 
   EXPECT_EQ(announced, (std::vector<std::pair<std::string, double>>{relaxing, relaxing}));
 }
 
+// Median over surfels of the RMS residual of the least-squares linear map from the tangent-plane
+// offsets of the graph neighbours to their offsets on the sphere, relative to the RMS offset:
+// 0 for a map that is linear at the scale of the spacing, near 1 for one that is noise there.
+double roughness(const Problem& p, const SpherePoints& x) {
+  std::vector<double> ratio;
+  for (uint32_t i = 0; i < p.surfels.size(); ++i) {
+    const Eigen::Vector3d n = p.surfels.normal[i];
+    const Eigen::Vector3d e1 = n.unitOrthogonal(), e2 = n.cross(e1);
+    Eigen::Matrix2d gram = Eigen::Matrix2d::Zero();
+    Eigen::Matrix<double, 3, 2> cross = Eigen::Matrix<double, 3, 2>::Zero();
+    double total = 0.0;
+    const auto nbrs = p.graph.neighbours(i);
+    for (uint32_t j : nbrs) {
+      const Eigen::Vector3d d = p.surfels.position[j] - p.surfels.position[i];
+      const Eigen::Vector2d a(d.dot(e1), d.dot(e2));
+      gram += a * a.transpose();
+      cross += (x[j] - x[i]) * a.transpose();
+      total += (x[j] - x[i]).squaredNorm();
+    }
+    if (nbrs.size() < 3 || !(total > 0.0)) continue;
+    const Eigen::Matrix<double, 3, 2> m = cross * gram.inverse();
+    double residual = 0.0;
+    for (uint32_t j : nbrs) {
+      const Eigen::Vector3d d = p.surfels.position[j] - p.surfels.position[i];
+      residual += (x[j] - x[i] - m * Eigen::Vector2d(d.dot(e1), d.dot(e2))).squaredNorm();
+    }
+    ratio.push_back(std::sqrt(residual / total));
+  }
+  std::nth_element(ratio.begin(), ratio.begin() + ratio.size() / 2, ratio.end());
+  return ratio[ratio.size() / 2];
+}
+
+TEST(FoldFree, SmoothingMakesTheMapLessRoughWithoutFoldsOrMoreError) {
+  // The subset path (from 20000 surfels), whose untangling roughens the map.
+  Problem p = generated("blob", 20500, 30);
+  Result<SpherePoints> rough = foldFreeMap(p.surfels, p.graph, p.refs, p.scale, {});
+  ASSERT_TRUE(rough.ok()) << rough.status().toString();
+  ASSERT_EQ(foldedFraction(p.surfels, p.graph, *rough), 0.0);
+  SpherePoints smooth = *rough;
+  smoothSphereMap(p.surfels, p.graph, MappingOptions{}.smoothing_sweeps, smooth);
+  EXPECT_EQ(foldedFraction(p.surfels, p.graph, smooth), 0.0);
+  EXPECT_LT(maxUnitError(smooth), 1e-12);
+  const double rough_roughness = roughness(p, *rough), smooth_roughness = roughness(p, smooth);
+  EXPECT_LT(smooth_roughness, 0.85 * rough_roughness) << rough_roughness;
+  EXPECT_LT(mappingError(p.graph, smooth, p.scale).rms, 1.01 * mappingError(p.graph, *rough, p.scale).rms);
+  // A map mirrored as a whole is smoothed the same way, mirrored.
+  SpherePoints mirrored = *rough;
+  for (auto& x : mirrored) x.x() = -x.x();
+  smoothSphereMap(p.surfels, p.graph, MappingOptions{}.smoothing_sweeps, mirrored);
+  for (auto& x : mirrored) x.x() = -x.x();
+  double largest = 0.0;
+  for (std::size_t i = 0; i < smooth.size(); ++i) largest = std::max(largest, (mirrored[i] - smooth[i]).norm());
+  EXPECT_LT(largest, 1e-12);
+  // A map linear at the spacing's scale does not move: the unit sphere onto itself.
+  Problem sphere = makeProblem(analyticSurfels(AnalyticShape::kSphere, Sampling::kRandom, 3), 5);
+  SpherePoints identity = sphere.surfels.position;
+  smoothSphereMap(sphere.surfels, sphere.graph, 5, identity);
+  double moved = 0.0;
+  for (std::size_t i = 0; i < identity.size(); ++i) moved = std::max(moved, (identity[i] - sphere.surfels.position[i]).norm());
+  EXPECT_LT(moved, 1e-3) << moved;
+}
+
 TEST(FoldFree, MirroredCapIsRepairedLocally) {
   Problem p = generated("blob", 3000, 30);
   Result<SpherePoints> clean = foldFreeMap(p.surfels, p.graph, p.refs, p.scale, {});
@@ -266,6 +328,11 @@ TEST(FoldFree, BunnyHasNoFoldedSurfels) {
   ASSERT_TRUE(map.ok()) << map.status().toString();
   EXPECT_EQ(foldedFraction(p.surfels, p.graph, *map), 0.0);
   EXPECT_LT(maxUnitError(*map), 1e-12);
+  // The smoothing removes much of the relaxed map's roughness.
+  SpherePoints smooth = *map;
+  smoothSphereMap(p.surfels, p.graph, MappingOptions{}.smoothing_sweeps, smooth);
+  EXPECT_EQ(foldedFraction(p.surfels, p.graph, smooth), 0.0);
+  EXPECT_LT(roughness(p, smooth), 0.7 * roughness(p, *map)) << roughness(p, smooth) << " " << roughness(p, *map);
   // The paper's method folds 27–46 % of the bunny at this scale (ALGORITHMS.md §4.3b) and
   // reaches 0.25–0.37; the fold-free map stays close.
   EXPECT_LT(mappingError(p.graph, *map, p.scale).rms, 0.4);

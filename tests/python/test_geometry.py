@@ -85,7 +85,7 @@ def test_a_map_to_the_sphere_is_the_one_compress_makes(sphere_ply, sphere, tmp_p
     assert list(report["stress"]) == list(cli_report["stress"])
     assert [s["step"] for s in report["fold_free_steps"]] == [s["step"] for s in cli_report["fold_free_steps"]]
     assert [s["newton_steps"] for s in report["fold_free_steps"]] == [s["newton_steps"] for s in cli_report["fold_free_steps"]]
-    assert list(report["steps"]) == list(cli_report["steps"]) == ["graph", "topology", "references", "spherical MDS", "fold-free map", "measures"]
+    assert list(report["steps"]) == list(cli_report["steps"]) == ["graph", "topology", "references", "spherical MDS", "fold-free map", "smoothing", "measures"]
     assert report["topology"]["genus"] == 0 and report["topology"]["coverage"] > 0.99
     for key, value in report["topology"].items():
         assert value == pytest.approx(cli_report["topology"][key], rel=1e-9), key
