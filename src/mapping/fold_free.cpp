@@ -177,14 +177,15 @@ struct LocalMaps {
   std::vector<double> area;    // per surfel, mean 1
 };
 
-LocalMaps buildLocalMaps(const SurfelSet& surfels, const SurfelGraph& graph) {
+// `incoming`: also coef_in, which only the objective's gradient reads.
+LocalMaps buildLocalMaps(const SurfelSet& surfels, const SurfelGraph& graph, bool incoming = true) {
   const std::size_t n = graph.vertexCount();
   LocalMaps maps;
   maps.graph = &graph;
   maps.coef.assign(graph.targets.size(), Vec2::Zero());
   maps.self.assign(n, Vec2::Zero());
   maps.active.assign(n, 0);
-  maps.coef_in.assign(graph.targets.size(), Vec2::Zero());
+  if (incoming) maps.coef_in.assign(graph.targets.size(), Vec2::Zero());
   maps.area.assign(n, 1.0);
 #pragma omp parallel for schedule(dynamic, 1024) if (n >= kParallelMin)
   for (std::size_t i = 0; i < n; ++i) {
@@ -210,14 +211,16 @@ LocalMaps buildLocalMaps(const SurfelSet& surfels, const SurfelGraph& graph) {
       for (uint32_t k = graph.offsets[i]; k < graph.offsets[i + 1]; ++k) maps.coef[k].setZero();
     }
   }
+  if (incoming) {
 #pragma omp parallel for schedule(dynamic, 1024) if (n >= kParallelMin)
-  for (std::size_t j = 0; j < n; ++j)
-    for (uint32_t k = graph.offsets[j]; k < graph.offsets[j + 1]; ++k) {
-      const uint32_t i = graph.targets[k];
-      const auto row = graph.neighbours(i);
-      const auto it = std::lower_bound(row.begin(), row.end(), static_cast<uint32_t>(j));
-      maps.coef_in[k] = maps.coef[graph.offsets[i] + static_cast<uint32_t>(it - row.begin())];
-    }
+    for (std::size_t j = 0; j < n; ++j)
+      for (uint32_t k = graph.offsets[j]; k < graph.offsets[j + 1]; ++k) {
+        const uint32_t i = graph.targets[k];
+        const auto row = graph.neighbours(i);
+        const auto it = std::lower_bound(row.begin(), row.end(), static_cast<uint32_t>(j));
+        maps.coef_in[k] = maps.coef[graph.offsets[i] + static_cast<uint32_t>(it - row.begin())];
+      }
+  }
   if (surfels.hasRadii()) {
     double sum = 0.0;
     for (std::size_t i = 0; i < n; ++i) sum += surfels.radius[i] * surfels.radius[i];
@@ -1227,19 +1230,18 @@ class HarmonicStart {
 
 // ---- Smoothing that keeps the orientation (smoothSphereMap) ----
 
-// Jacobi sweeps x_i ← (x_i + Σ_j w_ij x_j) / |…|, each undone where it would leave a surfel folded or degenerate
-// (q ≤ 0) that was not: such a surfel and its graph neighbours keep their positions, which can
-// fold another, so the check repeats around what was undone until nothing folds. Returns the
-// number of moves undone.
+// Jacobi sweeps x_i ← (x_i + Σ_j w_ij x_j) / |…| (halfway to the affine fit below), each undone
+// where it would leave a surfel folded or degenerate (q ≤ 0) that was not: such a surfel and its
+// graph neighbours keep their positions, which can fold another, so the check repeats around what
+// was undone until nothing folds. Returns the number of moves undone.
 std::size_t smoothKeepingOrientation(const SurfelSet& surfels, const LocalMaps& maps, int sweeps, SpherePoints& x) {
   const SurfelGraph& graph = *maps.graph;
   const std::size_t n = x.size();
   // The value at p_i of the least-squares affine fit x_j ≈ c + M a_j over the neighbours (a_j the
-  // tangent-plane offsets p_j − p_i), a fixed combination Σ_j w_ij x_j: w_ij = 1/m − (a_j − ā)ᵀ C⁻¹ ā
+  // tangent-plane offsets p_j − p_i) is a fixed combination Σ_j w_ij x_j: w_ij = 1/m − (a_j − ā)ᵀ C⁻¹ ā
   // with C = Σ (a_j − ā)(a_j − ā)ᵀ. It reproduces maps linear in the tangent plane, which the
   // mean of the neighbours does not where they are unevenly spread (it then roughens a smooth map).
   std::vector<double> weight(graph.targets.size());
-  std::vector<Vec2> offset(graph.targets.size());
 #pragma omp parallel for schedule(static) if (n >= kParallelMin)
   for (std::size_t i = 0; i < n; ++i) {
     const uint32_t begin = graph.offsets[i], end = graph.offsets[i + 1];
@@ -1247,17 +1249,17 @@ std::size_t smoothKeepingOrientation(const SurfelSet& surfels, const LocalMaps& 
     const double m = static_cast<double>(end - begin);
     Vec3 e1, e2;
     tangentBasis(surfels.normal[i], e1, e2);
-    Vec2 mean = Vec2::Zero();
-    for (uint32_t k = begin; k < end; ++k) {
+    auto offset = [&](uint32_t k) {
       const Vec3 d = surfels.position[graph.targets[k]] - surfels.position[i];
-      offset[k] = Vec2(d.dot(e1), d.dot(e2));
-      mean += offset[k] / m;
-    }
+      return Vec2(d.dot(e1), d.dot(e2));
+    };
+    Vec2 mean = Vec2::Zero();
+    for (uint32_t k = begin; k < end; ++k) mean += offset(k) / m;
     Eigen::Matrix2d spread = Eigen::Matrix2d::Zero();
-    for (uint32_t k = begin; k < end; ++k) spread += (offset[k] - mean) * (offset[k] - mean).transpose();
+    for (uint32_t k = begin; k < end; ++k) spread += (offset(k) - mean) * (offset(k) - mean).transpose();
     const double det = spread.determinant(), trace = spread.trace();
     const Vec2 pull = trace > 0.0 && det > 1e-8 * trace * trace ? Vec2(spread.inverse() * mean) : Vec2::Zero();
-    for (uint32_t k = begin; k < end; ++k) weight[k] = 1.0 / m - (offset[k] - mean).dot(pull);
+    for (uint32_t k = begin; k < end; ++k) weight[k] = 1.0 / m - (offset(k) - mean).dot(pull);
   }
   SpherePoints y(n);
   std::vector<uint32_t> check(n), next;
@@ -1268,9 +1270,9 @@ std::size_t smoothKeepingOrientation(const SurfelSet& surfels, const LocalMaps& 
   for (int sweep = 0; sweep < sweeps; ++sweep) {
 #pragma omp parallel for schedule(static) if (n >= kParallelMin)
     for (std::size_t i = 0; i < n; ++i) {
-      Vec3 mean = Vec3::Zero();
-      for (uint32_t k = graph.offsets[i]; k < graph.offsets[i + 1]; ++k) mean += weight[k] * x[graph.targets[k]];
-      const Vec3 moved = x[i] + mean;
+      Vec3 fit = Vec3::Zero();
+      for (uint32_t k = graph.offsets[i]; k < graph.offsets[i + 1]; ++k) fit += weight[k] * x[graph.targets[k]];
+      const Vec3 moved = x[i] + fit;
       y[i] = moved.squaredNorm() > 0.0 ? moved.normalized() : x[i];
     }
     check.resize(n);
@@ -1306,8 +1308,7 @@ std::size_t smoothKeepingOrientation(const SurfelSet& surfels, const LocalMaps& 
       undone += undone_now;
       // Nothing undone: whatever is still bad was bad before the sweep, with its neighbourhood.
       if (undone_now == 0) break;
-      std::sort(next.begin(), next.end());
-      check.swap(next);
+      check.swap(next);  // in any order: what a round undoes is a union, the same in any order
     }
     std::swap(x, y);
   }
@@ -1319,7 +1320,7 @@ std::size_t smoothKeepingOrientation(const SurfelSet& surfels, const LocalMaps& 
 std::size_t smoothSphereMap(const SurfelSet& surfels, const SurfelGraph& graph, int sweeps, SpherePoints& sphere) {
   if (sweeps <= 0 || sphere.size() != graph.vertexCount() || surfels.size() != sphere.size() || !surfels.hasNormals())
     return 0;
-  const LocalMaps maps = buildLocalMaps(surfels, graph);
+  const LocalMaps maps = buildLocalMaps(surfels, graph, false);
   // A map mirrored as a whole is no fold: smooth it in the orientation of its majority.
   const auto [positive, negative] = orientationCounts(maps, sphere);
   if (negative > positive) mirror(sphere);
