@@ -172,7 +172,8 @@ struct MappingOptions {
   SurfelGraphOptions graph;  // `components` is ignored: stray pieces are bridged, real pieces refused
   SphericalMdsOptions mds;
   FoldFreeOptions fold_free;
-  // Sweeps of smoothSphereMap on the map (after the fold removal); 0: none.
+  // Sweeps of smoothSphereMap on the fold-free map; 0: none. Without remove_folds (the paper's
+  // method) the map is not smoothed.
   int smoothing_sweeps = 15;
   // Surfels of eq. 3 (each one more Dijkstra run: 0.7 s of 134k surfels' 10 s map); 0: eq. 3 is
   // not measured and MappingReport::mapping_error_rms is NaN.
@@ -181,7 +182,8 @@ struct MappingOptions {
   // map stays folded, as the evidence of why (in "measures").
   bool topology = true;
   // At the start of each step ("graph", "topology", "references", "spherical MDS", "fold-free map",
-  // "smoothing", "measures"), with the fraction of the map's work done before it (typical shares, not timed).
+  // "smoothing", "measures"), with the fraction of the map's work done before it (typical shares,
+  // not timed).
   ProgressCallback progress;
 };
 

@@ -1264,7 +1264,7 @@ std::size_t smoothKeepingOrientation(const SurfelSet& surfels, const LocalMaps& 
   SpherePoints y(n);
   std::vector<uint32_t> check(n), next;
   std::vector<uint8_t> bad(n);
-  std::vector<uint32_t> stamp(n, 0);  // round + 1 of the last visit: no clearing between rounds
+  std::vector<uint32_t> stamp(n, 0);  // the round (from 1) of its last visit: never cleared
   uint32_t round = 0;
   std::size_t undone = 0;
   for (int sweep = 0; sweep < sweeps; ++sweep) {

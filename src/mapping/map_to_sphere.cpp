@@ -1,5 +1,5 @@
 // The spherical mapping stage in order: surfel graph → farthest-point references → spherical
-// MDS (dense, or the Table 4 baseline) → fold removal → smoothing → mapping error and folded
+// MDS (dense, or the Table 4 baseline) → fold removal and smoothing → mapping error and folded
 // fraction.
 #include <algorithm>
 #include <chrono>
@@ -70,10 +70,10 @@ Result<SphereMap> mapToSphere(const SurfelSet& surfels, const MappingOptions& op
     if (!repaired.ok()) return repaired.status();
     map.sphere = std::move(*repaired);
     map.scale = r.fold_free.scale;
-  }
-  if (options.smoothing_sweeps > 0) {
-    clock.begin("smoothing", 0.94);
-    smoothSphereMap(surfels, *graph, options.smoothing_sweeps, map.sphere);
+    if (options.smoothing_sweeps > 0) {
+      clock.begin("smoothing", 0.94);
+      smoothSphereMap(surfels, *graph, options.smoothing_sweeps, map.sphere);
+    }
   }
   clock.begin("measures", 0.95);
   r.folded_fraction = foldedFraction(surfels, *graph, map.sphere);

@@ -300,11 +300,17 @@ TEST(SphericalMds, MapToSphereSkipsTheRelaxationOfAMapFoldedBeyondTheFactor) {
     EXPECT_EQ(report.mds.stress.size(), factor < 0.0 ? 3u : 5u) << factor;
     EXPECT_EQ(report.folded_fraction, 0.0);
   }
-  // Without fold removal the MDS map is the result: always relaxed.
+  auto smoothed = [&] {
+    return std::any_of(report.steps.begin(), report.steps.end(), [](const StageTime& t) { return t.stage == "smoothing"; });
+  };
+  EXPECT_TRUE(smoothed());
+  // Without fold removal the MDS map is the result (the paper's method): always relaxed, and not
+  // smoothed.
   options.remove_folds = false;
   options.skip_relaxation_factor = -1.0;
   ASSERT_TRUE(mapToSphere(s, options, &report).ok());
   EXPECT_EQ(report.mds.stress.size(), 5u);
+  EXPECT_FALSE(smoothed());
 }
 
 TEST(SphericalMds, ScaleOptionsFollowTheirDefinitions) {
