@@ -868,7 +868,7 @@ bytes (a file of at most this many bytes), max_error (the smallest file whose de
 is at most this; about 10 decodes). None of them: the stream runs to full precision.
 frames: "auto" codes geometry details in local frames and in x, y, z and keeps the closer, file and
 quarter prefix together (twice the time), "local" or "xyz" one of them. level_offset: the grid level relative to the first with more
-vertices than surfels; None chooses it per file among -1, 0, +1 (two or three trial files).
+vertices than surfels; None chooses it per file among -2, -1, 0, +1 (three or four trial files).
 color_level_offset: the colour grid this many levels (0..2) finer than the geometry's; None: with the
 automatic split, 1 is also tried where the colour stream holds a bit per grid vertex, and the better kept.
 snap_plane (--snap-plane): refining the geometry to a finer colour grid, snap the new vertices farther than

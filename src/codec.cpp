@@ -992,16 +992,16 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
 }
 
 // The automatic grid level (CompressOptions::level_offset unset). Candidates: J, the first level
-// with more vertices than surfels, and J − 1; J + 1 when J beat J − 1 and its grid has at most
-// kMaxVerticesPerSurfel vertices per surfel and at most kMaxTrialVertices (the score has been
-// unimodal in the level on every shared model, and J + 1 is the dearest trial: skipping it where
-// the coarser grid wins halves the bunny's search). Each is coded as the file's geometry would be
+// with more vertices than surfels, J − 1 and J − 2; J + 1 when J beat both and its grid has at
+// most kMaxVerticesPerSurfel vertices per surfel and at most kMaxTrialVertices (J + 1 is the
+// dearest trial, and coarser grids are cheap). The score is not unimodal in the level: the bunny
+// at 0.17 bpp scores best on J − 2, then J, then J − 1. Each is coded as the file's geometry would be
 // (at the geometry's part of the budget, with the fixed colour share 0.25 when the share is
 // automatic), decoded and scored by E_RMS² · D2 MSE: the geometric mean of the paper's measure
 // and pc_error's, so that a dB of either counts the same; a finer level must lower the score's log
 // by kLevelSearchStep per level (codec.h). The area warp is judged on the J grid
-// (warped and unwarped map) and the levels are tried with the winner; when J − 1 wins, the
-// other map is tried on it too. Returns the best level, with its trial file and report when
+// (warped and unwarped map) and the levels are tried with the winner; when a coarser level wins,
+// the other map is tried on it too. Returns the best level, with its trial file and report when
 // the trial was the whole file (no split colour).
 // E_RMS costs more with larger sets and far more where a crushed map piles decoded points up (20 s
 // for one trial on the armadillo surfelized at 134k), so compress searches only inputs of at most
@@ -1076,6 +1076,9 @@ Result<LevelChoice> chooseLevel(Prepared& prepared, const CompressOptions& optio
   }
   if (base > 1) {
     if (Status s = trial(base - 1); !s.ok()) return s;
+  }
+  if (base > 2) {
+    if (Status s = trial(base - 2); !s.ok()) return s;
   }
   if (best.level == base && base < kMaxLevel &&
       double(Icosphere::vertexCount(base + 1)) <= kMaxVerticesPerSurfel * double(n) &&
@@ -1235,10 +1238,10 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
   };
   const bool automatic_split = r.split_color && r.split_trials > 0;
   std::vector<int> coded_levels{level};  // the geometry levels coded with the automatic split
-  // The levels the level search considers: J − 1 … J + 1, each within kMaxTrialVertices.
+  // The levels the level search considers: J − 2 … J + 1, each within kMaxTrialVertices.
   const int base = gridLevelFor(n, 0);
   auto searched = [&](int l) {
-    return l >= std::max(base - 1, 1) && l <= base + 1 && Icosphere::vertexCount(l) <= kMaxTrialVertices;
+    return l >= std::max(base - 2, 1) && l <= base + 1 && Icosphere::vertexCount(l) <= kMaxTrialVertices;
   };
   // The level search weighs the geometry alone, at the colour share kLevelSearchShare when the
   // share is automatic. Where the split then gave colour much more (less), the geometry has less

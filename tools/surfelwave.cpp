@@ -1214,7 +1214,7 @@ std::pair<CLI::Option*, CLI::Option*> addCodecFlags(CLI::App* command, CompressA
   command
       ->add_option("--level-offset", args.level_offset,
                    "Grid level relative to the first with more vertices than surfels (-3..3), or auto: the best of "
-                   "-1, 0, +1 for this file and rate")
+                   "-2, -1, 0, +1 for this file and rate")
       ->default_val("auto")
       ->check(CLI::IsMember({"auto", "-3", "-2", "-1", "0", "1", "2", "3"}));
   command->add_flag("--allow-folds", args.allow_folds,

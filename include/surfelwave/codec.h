@@ -67,13 +67,14 @@ struct CompressOptions {
   bool joint_color = false;
   double color_weight = 0.1;
   // The grid level: J, the first level with more vertices than surfels, plus this. Unset: chosen
-  // per file among J − 1, J and J + 1 (J + 1 only when J beats J − 1, up to 8 grid vertices per
-  // surfel, grids of at most 200,000 vertices, inputs of at most 100,000 surfels) by coding the
-  // geometry at each, decoding it and keeping the smallest 2 ln E_RMS + ln D2 MSE (the geometric
-  // mean of the paper's measure and pc_error's) + kLevelSearchStep · level. Two or three trial
-  // files; with max_error, or without a rate, J. On the shared models a finer grid halves E_RMS
-  // where the map is good (max-planck) and a coarser one gains D2 where it crushes thin parts (the
-  // bunny's ears).
+  // per file among J − 2, J − 1, J and J + 1 (J + 1 only when J beats both coarser ones, up to 8
+  // grid vertices per surfel, grids of at most 200,000 vertices, inputs of at most 100,000
+  // surfels) by coding the geometry at each, decoding it and keeping the smallest
+  // 2 ln E_RMS + ln D2 MSE (the geometric mean of the paper's measure and pc_error's)
+  // + kLevelSearchStep · level. Three or four trial files (more with the area warp); with
+  // max_error, or without a rate, J. On the shared models a finer grid halves E_RMS where the map
+  // is good (max-planck) and a coarser one gains D2 where it crushes thin parts (the bunny's ears,
+  // the armadillo's limbs), at some cost in E_RMS.
   std::optional<int> level_offset;
   // Send a coarse mask of the grid regions that lie in the input's holes (farther than
   // trim_factor × the nearest surfel's radius from every surfel); the decoder drops them.

@@ -567,8 +567,8 @@ double levelKey(const SurfelSet& input, const std::vector<uint8_t>& file, int le
 }
 constexpr double kKeyRounding = 1e-9;  // the codec sums 2 ln E + ln MSE, the test takes ln(E² MSE)
 
-// The blob's 3000 surfels: J = 5; J + 1 (40962 vertices) is over 8 per surfel, so J − 1 is the
-// other candidate.
+// The blob's 3000 surfels: J = 5; J + 1 (40962 vertices) is over 8 per surfel, so J − 1 and
+// J − 2 are the other candidates.
 TEST(Codec, TheAutomaticLevelKeepsTheBestOfItsCandidates) {
   for (std::size_t bytes : {400, 2400}) {
     CompressOptions options;
@@ -578,11 +578,11 @@ TEST(Codec, TheAutomaticLevelKeepsTheBestOfItsCandidates) {
     CompressReport report;
     Result<std::vector<uint8_t>> automatic = compress(blob(), options, &report);
     ASSERT_TRUE(automatic.ok()) << automatic.status().toString();
-    EXPECT_EQ(report.level_trials, 2) << bytes;
-    EXPECT_TRUE(report.level == 4 || report.level == 5) << report.level;
+    EXPECT_EQ(report.level_trials, 3) << bytes;
+    EXPECT_TRUE(report.level >= 3 && report.level <= 5) << report.level;
     EXPECT_EQ(decoded(*automatic).surfels.size(), Icosphere::vertexCount(report.level));
     double best = std::numeric_limits<double>::infinity();
-    for (int offset : {-1, 0}) {
+    for (int offset : {-2, -1, 0}) {
       options.level_offset = offset;
       CompressReport fixed_report;
       Result<std::vector<uint8_t>> fixed = compress(blob(), options, &fixed_report);
@@ -598,9 +598,9 @@ TEST(Codec, TheAutomaticLevelKeepsTheBestOfItsCandidates) {
 }
 
 // With the area warp on (the default), the search codes the J grid on the warped map and on the
-// map as it is, keeps the better and goes on with it; when J − 1 wins, the other map is tried on
-// it too. The file scores no worse than either J file, nor (on J − 1) than that level's file on
-// either map.
+// map as it is, keeps the better and goes on with it; when a coarser level wins, the other map is
+// tried on it too. The file scores no worse than either J file, nor (on the coarser level) than
+// that level's file on either map.
 TEST(Codec, AutomaticLevelWeighsTheAreaWarpOnTheBaseGrid) {
   for (std::size_t bytes : {400, 2400}) {
     CompressOptions options;
@@ -635,7 +635,7 @@ TEST(Codec, AutomaticLevelWeighsTheAreaWarpOnTheBaseGrid) {
                   kKeyRounding)
         << bytes;
     if (report.level < warped_report.level) {
-      EXPECT_EQ(report.level_trials, 4) << bytes;  // J twice, J − 1, the other map on J − 1
+      EXPECT_EQ(report.level_trials, 5) << bytes;  // J twice, J − 1, J − 2, the other map on the winner
     } else {
       EXPECT_EQ(report.area_warp_used, warped_score <= plain_score) << bytes;
     }
@@ -643,8 +643,8 @@ TEST(Codec, AutomaticLevelWeighsTheAreaWarpOnTheBaseGrid) {
 }
 
 // 2000 surfels: J = 4 and J + 1 (10242 vertices) is within 8 per surfel. J + 1 is tried only when
-// J beat J − 1; the file is the best of the levels tried. (On this smooth blob J beats J − 1 at
-// both rates, so the branch where the coarser grid wins is not exercised here.)
+// J beat J − 1 and J − 2; the file is the best of the levels tried. (On this smooth blob J beats
+// the coarser levels at both rates, so the branch where a coarser grid wins is not exercised here.)
 TEST(Codec, TheFinerLevelIsTriedOnlyWhenTheBaseBeatsTheCoarser) {
   Result<Mesh> mesh = generateMesh("blob", 64);
   ASSERT_TRUE(mesh.ok());
@@ -658,17 +658,17 @@ TEST(Codec, TheFinerLevelIsTriedOnlyWhenTheBaseBeatsTheCoarser) {
     CompressReport report;
     Result<std::vector<uint8_t>> automatic = compress(*input, options, &report);
     ASSERT_TRUE(automatic.ok()) << automatic.status().toString();
-    double key[3];
-    for (int offset : {-1, 0, 1}) {
+    double key[4];  // offsets −2 … 1
+    for (int offset : {-2, -1, 0, 1}) {
       options.level_offset = offset;
       CompressReport fixed_report;
       Result<std::vector<uint8_t>> fixed = compress(*input, options, &fixed_report);
       ASSERT_TRUE(fixed.ok());
-      key[offset + 1] = levelKey(*input, *fixed, fixed_report.level);
+      key[offset + 2] = levelKey(*input, *fixed, fixed_report.level);
     }
-    const bool base_won = key[1] < key[0];
-    EXPECT_EQ(report.level_trials, base_won ? 3 : 2) << bytes;
-    const double best = base_won ? std::min(key[1], key[2]) : key[0];
+    const bool base_won = key[2] < std::min(key[0], key[1]);
+    EXPECT_EQ(report.level_trials, base_won ? 4 : 3) << bytes;
+    const double best = base_won ? std::min(key[2], key[3]) : std::min(key[0], key[1]);
     EXPECT_NEAR(levelKey(*input, *automatic, report.level), best, kKeyRounding) << bytes;
   }
 }

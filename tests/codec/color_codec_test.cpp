@@ -69,11 +69,11 @@ TEST(ColorCodec, ByDefaultColourHasItsOwnStreamAndTheBudgetIsExact) {
   EXPECT_EQ(color.size(), report.color_stream_bytes);
   const SurfelSet out = decodeOrFail(file);
   ASSERT_TRUE(out.hasColors());
-  // The grid level is chosen on the geometry: J = 5 with and without the area warp, then J − 1,
-  // and the other map on J − 1 when that wins (the geometry is then tried on the colour grid too,
-  // which may take the file back to J).
+  // The grid level is chosen on the geometry: J = 5 with and without the area warp, then J − 1
+  // and J − 2, and the other map on the coarser level when one wins (the geometry is then tried
+  // on the colour grid too, which may take the file back to J).
   const bool took_coarser = report.level < 5 || hasStage(report, "geometry on the colour grid");
-  EXPECT_EQ(report.level_trials, took_coarser ? 4 : 3);
+  EXPECT_EQ(report.level_trials, took_coarser ? 5 : 4);
   // Colour is never sampled on a grid coarser than J = 5 (the first with more vertices than the
   // blob's 3000 surfels), and the decoder puts out one surfel per colour grid vertex.
   EXPECT_EQ(report.color_level, std::max(report.level, 5));
@@ -345,8 +345,9 @@ TEST(ColorCodec, WhereTheGeometryWouldBeRefinedTheColourGridsOwnLevelIsTriedToo)
 }
 
 TEST(ColorCodec, ARefinedSplitFileReportsWhatTheRefinementDoesToD2) {
-  // With the cap crushed, the level-4 geometry under level-5 colour (some vertices snapped) has a
-  // lower D than the geometry on level 5, and decodes to a better D2 than its level-4 grid alone.
+  // With the cap crushed, the coarser geometry (level 3, J − 2, at this budget) under level-5
+  // colour (some vertices snapped) has a lower D than the geometry on level 5, and decodes to a
+  // better D2 than its own grid alone.
   CompressOptions options;
   options.bytes = 400;
   options.area_warp = 0.0;
@@ -355,13 +356,13 @@ TEST(ColorCodec, ARefinedSplitFileReportsWhatTheRefinementDoesToD2) {
   options.sphere = crushedCapMap(blob());
   CompressReport report;
   const std::vector<uint8_t> file = compressOrFail(blob(), options, &report);
-  ASSERT_EQ(report.level, 4);
+  ASSERT_EQ(report.level, 3);
   ASSERT_EQ(report.color_level, 5);
   EXPECT_GT(report.snapped_vertices, 0u);
   EXPECT_TRUE(hasStage(report, "geometry on the colour grid"));
-  EXPECT_DOUBLE_EQ(report.split_distortion, distortionAtLevelOffset(options, -1));
+  EXPECT_DOUBLE_EQ(report.split_distortion, distortionAtLevelOffset(options, -2));
   EXPECT_LT(report.split_distortion, distortionAtLevelOffset(options, 0));
-  const double decoded = d2Mse(blob(), decodeOrFail(file)), grid = d2Mse(blob(), decodeAtLevel(file, 4));
+  const double decoded = d2Mse(blob(), decodeOrFail(file)), grid = d2Mse(blob(), decodeAtLevel(file, 3));
   EXPECT_LT(decoded, grid);
   EXPECT_NEAR(report.geometry_d2_loss_db, 10.0 * std::log10(decoded / grid), 1e-9);
 }
