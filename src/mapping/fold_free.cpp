@@ -178,6 +178,13 @@ struct LocalMaps {
 };
 
 // `incoming`: also coef_in, which only the objective's gradient reads.
+// p_j − p_i in the tangent basis (e1, e2) of surfel i's normal: the offsets both the local maps and
+// the smoothing's affine fits are built on.
+inline Vec2 tangentOffset(const SurfelSet& surfels, std::size_t i, uint32_t j, const Vec3& e1, const Vec3& e2) {
+  const Vec3 d = surfels.position[j] - surfels.position[i];
+  return Vec2(d.dot(e1), d.dot(e2));
+}
+
 LocalMaps buildLocalMaps(const SurfelSet& surfels, const SurfelGraph& graph, bool incoming = true) {
   const std::size_t n = graph.vertexCount();
   LocalMaps maps;
@@ -193,8 +200,7 @@ LocalMaps buildLocalMaps(const SurfelSet& surfels, const SurfelGraph& graph, boo
     tangentBasis(surfels.normal[i], e1, e2);
     Eigen::Matrix2d gram = Eigen::Matrix2d::Zero();
     for (uint32_t k = graph.offsets[i]; k < graph.offsets[i + 1]; ++k) {
-      const Vec3 d = surfels.position[graph.targets[k]] - surfels.position[i];
-      maps.coef[k] = Vec2(d.dot(e1), d.dot(e2));
+      maps.coef[k] = tangentOffset(surfels, i, graph.targets[k], e1, e2);
       gram += maps.coef[k] * maps.coef[k].transpose();
     }
     const double det = gram.determinant(), trace = gram.trace();
@@ -1249,10 +1255,7 @@ std::size_t smoothKeepingOrientation(const SurfelSet& surfels, const LocalMaps& 
     const double m = static_cast<double>(end - begin);
     Vec3 e1, e2;
     tangentBasis(surfels.normal[i], e1, e2);
-    auto offset = [&](uint32_t k) {
-      const Vec3 d = surfels.position[graph.targets[k]] - surfels.position[i];
-      return Vec2(d.dot(e1), d.dot(e2));
-    };
+    auto offset = [&](uint32_t k) { return tangentOffset(surfels, i, graph.targets[k], e1, e2); };
     Vec2 mean = Vec2::Zero();
     for (uint32_t k = begin; k < end; ++k) mean += offset(k) / m;
     Eigen::Matrix2d spread = Eigen::Matrix2d::Zero();
