@@ -148,9 +148,8 @@ Result<SpherePoints> foldFreeMap(const SurfelSet& surfels, const SurfelGraph& gr
 // therefore rough at the spacing's scale, and the resampling reads the surface through it.
 // `sweeps` Jacobi sweeps x_i ← (x_i + Σ_j w_ij x_j) / |…| with Σ_j w_ij x_j the value at p_i of the
 // least-squares affine fit (in p_i's tangent plane) to the neighbours' map points, so that maps
-// linear at that scale do not move; wherever a sweep would fold or degenerate a surfel (q ≤ 0)
-// that was not, the moves of that surfel and its neighbours are halved, up to three times, then
-// undone. Returns the number of such cuts.
+// linear at that scale do not move; each sweep is undone wherever it would fold or degenerate a
+// surfel (q ≤ 0) that was not, with that surfel's neighbours. Returns the moves undone.
 std::size_t smoothSphereMap(const SurfelSet& surfels, const SurfelGraph& graph, int sweeps, SpherePoints& sphere);
 
 // ---- The whole stage (src/mapping/map_to_sphere.cpp) ----

@@ -1236,13 +1236,10 @@ class HarmonicStart {
 
 // ---- Smoothing that keeps the orientation (smoothSphereMap) ----
 
-// Jacobi sweeps x_i ← (x_i + Σ_j w_ij x_j) / |…| (halfway to the affine fit below), each cut back
-// where it would leave a surfel folded or degenerate (q ≤ 0) that was not: the moves of such a
-// surfel and its graph neighbours are halved, and after kSmoothingHalvings halvings undone. That
-// can fold another, so the check repeats around what was cut until nothing folds. Each move is
-// cut at most once per round, so a round's cuts do not depend on the order of the bad surfels.
-// Returns the number of cuts.
-constexpr int kSmoothingHalvings = 3;
+// Jacobi sweeps x_i ← (x_i + Σ_j w_ij x_j) / |…| (halfway to the affine fit below), each undone
+// where it would leave a surfel folded or degenerate (q ≤ 0) that was not: such a surfel and its
+// graph neighbours keep their positions, which can fold another, so the check repeats around what
+// was undone until nothing folds. Returns the number of moves undone.
 std::size_t smoothKeepingOrientation(const SurfelSet& surfels, const LocalMaps& maps, int sweeps, SpherePoints& x) {
   const SurfelGraph& graph = *maps.graph;
   const std::size_t n = x.size();
@@ -1267,25 +1264,19 @@ std::size_t smoothKeepingOrientation(const SurfelSet& surfels, const LocalMaps& 
     const Vec2 pull = trace > 0.0 && det > 1e-8 * trace * trace ? Vec2(spread.inverse() * mean) : Vec2::Zero();
     for (uint32_t k = begin; k < end; ++k) weight[k] = 1.0 / m - (offset(k) - mean).dot(pull);
   }
-  SpherePoints y(n), move(n);
+  SpherePoints y(n);
   std::vector<uint32_t> check(n), next;
-  std::vector<uint8_t> bad(n), cuts(n);
+  std::vector<uint8_t> bad(n);
   std::vector<uint32_t> stamp(n, 0);  // the round (from 1) of its last visit: never cleared
-  std::vector<uint32_t> cut_in(n, 0);  // the round of its move's last cut
   uint32_t round = 0;
-  std::size_t cut = 0;
-  auto moved = [&](uint32_t i, double fraction) {
-    const Vec3 p = x[i] + fraction * move[i];
-    return p.squaredNorm() > 0.0 ? Vec3(p.normalized()) : x[i];
-  };
+  std::size_t undone = 0;
   for (int sweep = 0; sweep < sweeps; ++sweep) {
 #pragma omp parallel for schedule(static) if (n >= kParallelMin)
     for (std::size_t i = 0; i < n; ++i) {
       Vec3 fit = Vec3::Zero();
       for (uint32_t k = graph.offsets[i]; k < graph.offsets[i + 1]; ++k) fit += weight[k] * x[graph.targets[k]];
-      move[i] = fit;
-      cuts[i] = 0;
-      y[i] = moved(static_cast<uint32_t>(i), 1.0);
+      const Vec3 moved = x[i] + fit;
+      y[i] = moved.squaredNorm() > 0.0 ? moved.normalized() : x[i];
     }
     check.resize(n);
     std::iota(check.begin(), check.end(), 0u);
@@ -1295,7 +1286,7 @@ std::size_t smoothKeepingOrientation(const SurfelSet& surfels, const LocalMaps& 
         const uint32_t i = check[c];
         bad[c] = maps.active[i] && !(conformalityAt(maps, y, i) > 0.0);
       }
-      // Cut the moves of the bad surfels and their neighbours, then check around them again.
+      // Undo the bad surfels and their neighbours, then check around them again.
       ++round;
       next.clear();
       auto visit = [&](uint32_t j) {
@@ -1303,29 +1294,28 @@ std::size_t smoothKeepingOrientation(const SurfelSet& surfels, const LocalMaps& 
         stamp[j] = round;
         next.push_back(j);
       };
-      std::size_t cut_now = 0;
+      std::size_t undone_now = 0;
       for (std::size_t c = 0; c < check.size(); ++c) {
         if (!bad[c]) continue;
         const uint32_t i = check[c];
-        auto shorten = [&](uint32_t j) {
-          if (y[j] == x[j] || cut_in[j] == round) return;
-          cut_in[j] = round;
-          y[j] = ++cuts[j] > kSmoothingHalvings ? x[j] : moved(j, std::ldexp(1.0, -cuts[j]));
-          ++cut_now;
+        auto undo = [&](uint32_t j) {
+          if (y[j] == x[j]) return;
+          y[j] = x[j];
+          ++undone_now;
           visit(j);
           for (uint32_t l : graph.neighbours(j)) visit(l);
         };
-        shorten(i);
-        for (uint32_t j : graph.neighbours(i)) shorten(j);
+        undo(i);
+        for (uint32_t j : graph.neighbours(i)) undo(j);
       }
-      cut += cut_now;
-      // Nothing cut: whatever is still bad was bad before the sweep, with its neighbourhood.
-      if (cut_now == 0) break;
-      check.swap(next);  // in any order: what a round cuts is a union, the same in any order
+      undone += undone_now;
+      // Nothing undone: whatever is still bad was bad before the sweep, with its neighbourhood.
+      if (undone_now == 0) break;
+      check.swap(next);  // in any order: what a round undoes is a union, the same in any order
     }
     std::swap(x, y);
   }
-  return cut;
+  return undone;
 }
 
 }  // namespace
@@ -1337,9 +1327,9 @@ std::size_t smoothSphereMap(const SurfelSet& surfels, const SurfelGraph& graph, 
   // A map mirrored as a whole is no fold: smooth it in the orientation of its majority.
   const auto [positive, negative] = orientationCounts(maps, sphere);
   if (negative > positive) mirror(sphere);
-  const std::size_t cut = smoothKeepingOrientation(surfels, maps, sweeps, sphere);
+  const std::size_t undone = smoothKeepingOrientation(surfels, maps, sweeps, sphere);
   if (negative > positive) mirror(sphere);
-  return cut;
+  return undone;
 }
 
 namespace {

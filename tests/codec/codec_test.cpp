@@ -318,9 +318,8 @@ TEST(Codec, DecodedSplatsFollowTheSurfaceWhereGridTrianglesSpanACrushedPart) {
     });
     return double(off) / double(decoded.size());
   };
-  // 0.0606 against 0.1007 when the bound was last set (the smoothing's halved moves); 0.6 × before.
   const double fitted_off = misaligned(fitted->surfels), meshed_off = misaligned(meshed->surfels);
-  EXPECT_LT(fitted_off, 0.65 * meshed_off) << fitted_off << " against " << meshed_off;
+  EXPECT_LT(fitted_off, 0.6 * meshed_off) << fitted_off << " against " << meshed_off;
   for (std::size_t i = 0; i < fitted->surfels.size(); ++i) {
     EXPECT_GE(fitted->surfels.normal[i].dot(meshed->surfels.normal[i]), 0.0) << i;  // on the mesh normal's side
     EXPECT_LE(fitted->surfels.radius[i], meshed->surfels.radius[i]) << i;
