@@ -995,11 +995,11 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
 // with more vertices than surfels, J − 1 and J − 2; J + 1 when J beat both and its grid has at
 // most kMaxVerticesPerSurfel vertices per surfel and at most kMaxTrialVertices (J + 1 is the
 // dearest trial, and coarser grids are cheap). The score is not unimodal in the level: the bunny
-// at 0.17 bpp scores best on J − 2, then J, then J − 1. Each is coded as the file's geometry would be
-// (at the geometry's part of the budget, with the fixed colour share 0.25 when the share is
-// automatic), decoded and scored by E_RMS² · D2 MSE: the geometric mean of the paper's measure
-// and pc_error's, so that a dB of either counts the same; a finer level must lower the score's log
-// by kLevelSearchStep per level (codec.h). The area warp is judged on the J grid
+// at 0.17 bpp scores best on J − 2, then J, then J − 1. Each is coded as the file's geometry
+// would be (at the geometry's part of the budget, with the fixed colour share 0.25 when the
+// share is automatic), decoded and scored by E_RMS² · D2 MSE: the geometric mean of the paper's
+// measure and pc_error's, so that a dB of either counts the same; a finer level must lower the
+// score's log by kLevelSearchStep per level (codec.h). The area warp is judged on the J grid
 // (warped and unwarped map) and the levels are tried with the winner; when a coarser level wins,
 // the other map is tried on it too. Returns the best level, with its trial file and report when
 // the trial was the whole file (no split colour).

@@ -177,7 +177,6 @@ struct LocalMaps {
   std::vector<double> area;    // per surfel, mean 1
 };
 
-// `incoming`: also coef_in, which only the objective's gradient reads.
 // p_j − p_i in the tangent basis (e1, e2) of surfel i's normal: the offsets both the local maps and
 // the smoothing's affine fits are built on.
 inline Vec2 tangentOffset(const SurfelSet& surfels, std::size_t i, uint32_t j, const Vec3& e1, const Vec3& e2) {
@@ -185,6 +184,7 @@ inline Vec2 tangentOffset(const SurfelSet& surfels, std::size_t i, uint32_t j, c
   return Vec2(d.dot(e1), d.dot(e2));
 }
 
+// `incoming`: also coef_in, which only the objective's gradient reads.
 LocalMaps buildLocalMaps(const SurfelSet& surfels, const SurfelGraph& graph, bool incoming = true) {
   const std::size_t n = graph.vertexCount();
   LocalMaps maps;
