@@ -1010,6 +1010,13 @@ constexpr double kMaxVerticesPerSurfel = 8.0;
 constexpr double kLevelSearchShare = 0.25;  // the colour share the search assumes when the share is automatic
 constexpr std::size_t kMaxTrialVertices = 200000;
 constexpr std::size_t kMaxSearchSurfels = 100000;
+constexpr int kSearchBelow = 2;  // the search's levels: J − kSearchBelow … J + kSearchAbove
+constexpr int kSearchAbove = 1;
+// Whether the level search may code `level` for a set whose J is `base`.
+bool searchConsiders(int level, int base) {
+  return level >= std::max(base - kSearchBelow, 1) && level <= std::min(base + kSearchAbove, kMaxLevel) &&
+         Icosphere::vertexCount(level) <= kMaxTrialVertices;
+}
 struct LevelChoice {
   int level = 0;
   std::vector<uint8_t> file;  // empty: code the file at `level`
@@ -1074,16 +1081,15 @@ Result<LevelChoice> chooseLevel(Prepared& prepared, const CompressOptions& optio
   if (!prepared.unwarped.empty()) {
     if (Status s = tryOtherMap(base); !s.ok()) return s;
   }
-  if (base > 1) {
-    if (Status s = trial(base - 1); !s.ok()) return s;
+  for (int coarser = base - 1; coarser >= base - kSearchBelow; --coarser) {
+    if (!searchConsiders(coarser, base)) break;
+    if (Status s = trial(coarser); !s.ok()) return s;
   }
-  if (base > 2) {
-    if (Status s = trial(base - 2); !s.ok()) return s;
-  }
-  if (best.level == base && base < kMaxLevel &&
-      double(Icosphere::vertexCount(base + 1)) <= kMaxVerticesPerSurfel * double(n) &&
-      Icosphere::vertexCount(base + 1) <= kMaxTrialVertices) {
-    if (Status s = trial(base + 1); !s.ok()) return s;
+  for (int finer = base + 1; finer <= base + kSearchAbove && best.level == finer - 1; ++finer) {
+    if (!searchConsiders(finer, base) ||
+        double(Icosphere::vertexCount(finer)) > kMaxVerticesPerSurfel * double(n))
+      break;
+    if (Status s = trial(finer); !s.ok()) return s;
   }
   if (!prepared.unwarped.empty() && best.level < base) {
     // The warp was judged on the J grid: on the coarser level that won, the other map may be the
@@ -1238,11 +1244,8 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
   };
   const bool automatic_split = r.split_color && r.split_trials > 0;
   std::vector<int> coded_levels{level};  // the geometry levels coded with the automatic split
-  // The levels the level search considers: J − 2 … J + 1, each within kMaxTrialVertices.
   const int base = gridLevelFor(n, 0);
-  auto searched = [&](int l) {
-    return l >= std::max(base - 2, 1) && l <= base + 1 && Icosphere::vertexCount(l) <= kMaxTrialVertices;
-  };
+  auto searched = [&](int l) { return searchConsiders(l, base); };
   // The level search weighs the geometry alone, at the colour share kLevelSearchShare when the
   // share is automatic. Where the split then gave colour much more (less), the geometry has less
   // (more) of the budget than the search assumed, and the next coarser (finer) level the search

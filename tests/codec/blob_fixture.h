@@ -27,10 +27,11 @@ inline const SurfelSet& blob() {
   return surfels;
 }
 
-// The blob's radial projection with a cap crushed towards the north pole: 3/4 of a radian of the
-// surface on 1/20 of that of the sphere, so the grid's edges span the cap.
-inline std::vector<Eigen::Vector3d> crushedCapMap(const SurfelSet& surfels) {
-  constexpr double kCap = 0.75, kCrush = 0.05;
+// The blob's radial projection with a cap crushed towards the north pole: `cap` radians of the
+// surface (3/4 by default) on 1/20 of that of the sphere, so the grid's edges span the cap.
+inline std::vector<Eigen::Vector3d> crushedCapMap(const SurfelSet& surfels, double cap = 0.75) {
+  const double kCap = cap;
+  constexpr double kCrush = 0.05;
   std::vector<Eigen::Vector3d> sphere(surfels.size());
   for (std::size_t i = 0; i < surfels.size(); ++i) {
     const Eigen::Vector3d u = surfels.position[i].normalized();

@@ -4,6 +4,7 @@
 #include <omp.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
@@ -594,6 +595,41 @@ TEST(Codec, TheAutomaticLevelKeepsTheBestOfItsCandidates) {
       best = std::min(best, levelKey(blob(), *fixed, fixed_report.level));
     }
     EXPECT_NEAR(levelKey(blob(), *automatic, report.level), best, kKeyRounding) << bytes;
+  }
+}
+
+// The score is not unimodal in the level, so the search codes J − 2 even where J − 1 scores worse
+// than J: with a radian's cap crushed, the blob's J − 1 grid spans the cap with a few long edges
+// that J − 2's coarser grid does not try to follow (the bunny's ears at 0.17 bpp do the same).
+TEST(Codec, TheSearchFindsJMinus2WhereJMinus1LosesToJ) {
+  const std::vector<Eigen::Vector3d> map = crushedCapMap(blob(), 1.0);
+  for (std::size_t bytes : {150, 453}) {
+    CompressOptions options;
+    options.bytes = bytes;
+    options.color = false;
+    options.area_warp = 0.0;
+    options.sphere = map;
+    std::array<double, 3> key{};  // at offsets −2, −1, 0
+    std::array<std::vector<uint8_t>, 3> fixed;
+    for (int offset : {-2, -1, 0}) {
+      options.level_offset = offset;
+      CompressReport report;
+      Result<std::vector<uint8_t>> file = compress(blob(), options, &report);
+      ASSERT_TRUE(file.ok()) << file.status().toString();
+      EXPECT_EQ(report.level, 5 + offset);
+      key[std::size_t(offset + 2)] = levelKey(blob(), *file, report.level);
+      fixed[std::size_t(offset + 2)] = std::move(*file);
+    }
+    // The scenario: J − 1 loses to J, and J − 2 beats both, each by a margin.
+    EXPECT_GT(key[1], key[2] + 0.3) << bytes;
+    EXPECT_LT(key[0], key[2] - 0.3) << bytes;
+    options.level_offset.reset();
+    CompressReport report;
+    Result<std::vector<uint8_t>> automatic = compress(blob(), options, &report);
+    ASSERT_TRUE(automatic.ok()) << automatic.status().toString();
+    EXPECT_EQ(report.level, 3) << bytes;
+    EXPECT_EQ(report.level_trials, 3) << bytes;
+    EXPECT_EQ(*automatic, fixed[0]) << bytes;
   }
 }
 
