@@ -397,7 +397,7 @@ py::tuple pyCompress(py::object surfels, py::object positions, py::object normal
                      bool color, bool joint_color, double color_weight, std::optional<double> color_share,
                      double color_importance, std::optional<int> color_level_offset, std::optional<double> snap_plane, std::size_t refs, std::optional<int> level_offset, bool trim_holes,
                      bool drop_outliers, bool refine_hint, bool allow_folds, const std::string& frames, double area_warp,
-                     py::object sphere, bool map_quality, std::optional<int> threads) {
+                     bool fit_cells, py::object sphere, bool map_quality, std::optional<int> threads) {
   checkThreads(threads);
   const auto start = std::chrono::steady_clock::now();
   sw::SurfelSet s;
@@ -446,6 +446,7 @@ py::tuple pyCompress(py::object surfels, py::object positions, py::object normal
   options.measure_map_quality = map_quality;
   if (!(area_warp >= 0.0 && area_warp <= 1.0)) throw py::value_error("area_warp must be 0..1 (radians)");
   options.area_warp = area_warp;
+  options.fit_cells = fit_cells;
   options.frames = choice<sw::DetailFrames>(
       "frames", frames,
       {{"auto", sw::DetailFrames::kAuto}, {"local", sw::DetailFrames::kLocal}, {"xyz", sw::DetailFrames::kXyz}});
@@ -470,6 +471,8 @@ py::tuple pyCompress(py::object surfels, py::object positions, py::object normal
   r["mapping_error_rms"] = number(report.mapping.mapping_error_rms);
   r["folded_fraction"] = number(report.mapping.folded_fraction);
   r["resample_fallback"] = report.resample_fallback;
+  r["cell_fit_vertices"] = report.cell_fit_vertices;
+  r["cell_fit_shift_dbb"] = report.cell_fit_shift_dbb;
   r["local_frames"] = report.local_frames;
   r["flipped_grid_fraction"] = number(report.flipped_grid_fraction);
   r["area_warp_steps"] = report.area_warp_steps;
@@ -855,13 +858,13 @@ Cost: O(resolution^2 + count log count).)");
         "bytes"_a = py::none(), "max_error"_a = py::none(), "color"_a = true, "joint_color"_a = false, "color_weight"_a = 0.1,
         "color_share"_a = py::none(), "color_importance"_a = 0.01, "color_level_offset"_a = py::none(), "snap_plane"_a = py::none(), "refs"_a = 100,
         "level_offset"_a = py::none(), "trim_holes"_a = true, "drop_outliers"_a = true, "refine_hint"_a = true, "allow_folds"_a = false, "frames"_a = "auto",
-        "area_warp"_a = 0.2, "sphere"_a = py::none(), "map_quality"_a = false, "threads"_a = py::none(),
-        R"(compress(surfels=None, *, positions=None, normals=None, colors=None, radii=None, bpp=None, bytes=None, max_error=None, color=True, joint_color=False, color_weight=0.1, color_share=None, color_importance=0.01, color_level_offset=None, snap_plane=None, refs=100, level_offset=None, trim_holes=True, drop_outliers=True, refine_hint=True, allow_folds=False, frames="auto", area_warp=0.2, sphere=None, map_quality=False, threads=None) -> (bytes, dict)
+        "area_warp"_a = 0.2, "fit_cells"_a = true, "sphere"_a = py::none(), "map_quality"_a = false, "threads"_a = py::none(),
+        R"(compress(surfels=None, *, positions=None, normals=None, colors=None, radii=None, bpp=None, bytes=None, max_error=None, color=True, joint_color=False, color_weight=0.1, color_share=None, color_importance=0.01, color_level_offset=None, snap_plane=None, refs=100, level_offset=None, trim_holes=True, drop_outliers=True, refine_hint=True, allow_folds=False, frames="auto", area_warp=0.2, fit_cells=True, sphere=None, map_quality=False, threads=None) -> (bytes, dict)
 
 Compresses one connected genus-0 surface to a .sfw stream, byte for byte what `surfelwave compress`
 writes for the same surfels and options (the CLI flag of each option: --bpp, --bytes, --max-error,
 --no-color, --color-weight, --refs, --level-offset, --no-trim, --keep-outliers (drop_outliers=False), --allow-folds, --local-frames/--xyz-details,
---area-warp, --map-quality).
+--area-warp, --no-cell-fit (fit_cells=False), --map-quality).
 The surfels come as a dict or as positions=, normals=, ... arrays; missing normals and radii are estimated.
 Rate, at most one of: bpp (bits per input surfel, header included: a file of floor(bpp * N / 8) bytes),
 bytes (a file of at most this many bytes), max_error (the smallest file whose decoded E_RMS, d_bb units,
@@ -877,7 +880,7 @@ sphere: an (N, 3) map from map_to_sphere to reuse.
 Every prefix of the stream decodes (decompress(max_bytes=...)).
 The report has the keys of `compress --json` (surfels_in, level, level_trials, grid_vertices, channels, bytes,
 header_bytes, bits_per_surfel, planes, mapping_error_rms (None unless map_quality), folded_fraction, resample_fallback,
-local_frames, flipped_grid_fraction (None unless map_quality), area_warp_steps, area_warp_halvings, area_warp_used, area_spread_before, area_spread_after, trimmed_vertices, trim_mask_bytes, snapped_vertices, snap_mask_bytes, outlier_vertices, outlier_mask_bytes, split_color (with it
+cell_fit_vertices, cell_fit_shift_dbb, local_frames, flipped_grid_fraction (None unless map_quality), area_warp_steps, area_warp_halvings, area_warp_used, area_spread_before, area_spread_after, trimmed_vertices, trim_mask_bytes, snapped_vertices, snap_mask_bytes, outlier_vertices, outlier_mask_bytes, split_color (with it
 color_share, color_level, geometry_stream_bytes, color_stream_bytes, split_trials, split_distortion, geometry_d2_loss_db), stages {stage: ms},
 map_steps {step: ms} (when the map was made here), ms; with
 max_error also e_rms_dbb, max_error_met, rate_search_steps); not peak_rss_mb.

@@ -18,6 +18,7 @@
 #include "coding/trim_mask.h"
 #include "coding/zerotree.h"
 #include "sphere/area_warp.h"
+#include "sphere/cell_fit.h"
 #include "sphere/color_transfer.h"
 #include "sphere/icosphere.h"
 #include "sphere/resample.h"
@@ -471,6 +472,25 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
   std::vector<Eigen::Vector3d> grid_positions(grid->vertices().size());
   for (std::size_t v = 0; v < grid_positions.size(); ++v)
     grid_positions[v] = center + double(header.scale) * signal->block<1, 3>(Eigen::Index(v), 0).transpose();
+  // Split colour lives on a grid color_level_offset levels finer (the decoder subdivides the
+  // geometry to it), never coarser than the first level with more vertices than surfels: the
+  // level search weighs the geometry alone, and a grid with fewer vertices than surfels drops
+  // colour detail.
+  const int color_level =
+      split ? std::min(std::max(level + std::clamp(options.color_level_offset.value_or(0), 0, 2), gridLevelFor(n, 0)), kMaxLevel) : level;
+  // The cell fit where the decoder outputs this grid: refined by the butterfly, vertices fitted to
+  // their cells' planes give a surface on the inner side of a convex part (the blob coded on level
+  // 3 under level-5 colour: D2 −3.9 dB).
+  r.cell_fit_vertices = 0;
+  r.cell_fit_shift_dbb = 0.0;
+  if (options.fit_cells && color_level == level) {
+    CellFitReport fit;
+    fitVerticesToCells(work.position, work.normal, grid_positions, &fit);
+    for (std::size_t v = 0; v < grid_positions.size(); ++v)
+      signal->block<1, 3>(Eigen::Index(v), 0) = ((grid_positions[v] - center) * inv_scale).transpose();
+    r.cell_fit_vertices = fit.moved;
+    r.cell_fit_shift_dbb = fit.rms_shift * inv_scale;
+  }
   const PointKdTree surfel_tree(work.position);
   const bool refused = options.sphere.empty() && r.mapping.folded_fraction > kMaxFoldedFraction && !options.allow_folds;
   if (options.measure_map_quality || refused)
@@ -544,12 +564,6 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
   }
   r.trim_mask_bytes = front_blocks.size() + deferred_blocks.size();
 
-  // Split colour lives on a grid color_level_offset levels finer (the decoder subdivides the
-  // geometry to it), never coarser than the first level with more vertices than surfels: the
-  // level search weighs the geometry alone, and a grid with fewer vertices than surfels drops
-  // colour detail.
-  const int color_level =
-      split ? std::min(std::max(level + std::clamp(options.color_level_offset.value_or(0), 0, 2), gridLevelFor(n, 0)), kMaxLevel) : level;
   const std::size_t color_vertices = Icosphere::vertexCount(color_level);
   std::vector<uint8_t> color_kept;  // empty: all kept
   if (split && !kept.empty())

@@ -545,6 +545,7 @@ struct CompressArgs {
   bool map_quality = false;
   bool xyz_details = false, local_frames = false;
   double area_warp = 0.2;
+  bool no_cell_fit = false;
   std::string sphere;  // a `map` output whose u_x u_y u_z are used instead of mapping again
   bool json = false;
 };
@@ -598,6 +599,7 @@ sw::Result<std::vector<uint8_t>> compressToFile(const CompressArgs& a, const sw:
   options.allow_folds = a.allow_folds;
   options.measure_map_quality = a.map_quality;
   options.area_warp = a.area_warp;
+  options.fit_cells = !a.no_cell_fit;
   options.frames = a.xyz_details     ? sw::DetailFrames::kXyz
                    : a.local_frames ? sw::DetailFrames::kLocal
                                     : sw::DetailFrames::kAuto;
@@ -644,6 +646,8 @@ int runCompress(const CompressArgs& a) {
         .add("mapping_error_rms", report.mapping.mapping_error_rms)
         .add("folded_fraction", report.mapping.folded_fraction)
         .add("resample_fallback", report.resample_fallback)
+        .add("cell_fit_vertices", report.cell_fit_vertices)
+        .add("cell_fit_shift_dbb", report.cell_fit_shift_dbb)
         .add("local_frames", report.local_frames)
         .add("flipped_grid_fraction", report.flipped_grid_fraction)
         .add("area_warp_steps", report.area_warp_steps)
@@ -1234,6 +1238,9 @@ std::pair<CLI::Option*, CLI::Option*> addCodecFlags(CLI::App* command, CompressA
                    "this many radians: the parts the map crushed get more of the grid (0: the map as it is)")
       ->default_val(0.2)
       ->check(CLI::Range(0.0, 1.0));
+  command->add_flag("--no-cell-fit", args.no_cell_fit,
+                    "Code the grid vertices where the resampling puts them, on the surface (the paper); default: each "
+                    "moved along its nearest surfels' mean normal onto their least-squares plane");
   CLI::Option* xyz = command->add_flag("--xyz-details", args.xyz_details,
                                        "Code geometry details in x, y, z (the paper); default: whichever of that and "
                                        "local frames decodes closer (the file and its quarter prefix)");

@@ -115,6 +115,11 @@ struct CompressOptions {
   // searched (level_offset unset), the J grid is coded with and without the warp and the better
   // kept (one trial more); elsewhere the warped map is used.
   double area_warp = 0.2;
+  // Each resampled grid vertex is moved along the mean normal of the input surfels nearest to it
+  // onto their least-squares plane (src/sphere/cell_fit.h): a vertex stands for those surfels in
+  // the decoded surface, and sampled on a curved surface it lies to one side of them. false: the
+  // vertices as resampled (the paper).
+  bool fit_cells = true;
   // At the start of each stage and of the map's steps ("map: fold-free map: …"), with the fraction
   // of the work done before it (typical shares: the map about 55 %, the level search 40 %), and
   // "done" at 1. From the calling thread.
@@ -128,6 +133,8 @@ struct CompressReport {
   int channels = 0;
   MappingReport mapping;
   std::size_t resample_fallback = 0;  // grid vertices outside every Shepard radius
+  std::size_t cell_fit_vertices = 0;  // grid vertices moved onto their cell's plane (fit_cells)
+  double cell_fit_shift_dbb = 0.0;    // their RMS move, in units of the input's box diagonal
   bool local_frames = false;          // the geometry details were coded in local frames
   // Grid triangles facing against the surface when pulled back (NaN unless measure_map_quality or
   // the map is refused as folded).

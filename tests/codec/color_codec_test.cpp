@@ -168,6 +168,9 @@ TEST(ColorCodec, AFinerColourGridSubdividesTheSameGeometry) {
   options.bytes = 1600;
   options.color_share = 0.4;
   options.level_offset = 0;
+  // The cell fit moves the geometry's vertices only where the decoder outputs its grid, so it would
+  // code the two geometries differently.
+  options.fit_cells = false;
   CompressReport coarse_report, fine_report;
   const SurfelSet coarse = decodeOrFail(compressOrFail(blob(), options, &coarse_report));
   options.color_level_offset = 1;
