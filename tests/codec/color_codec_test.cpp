@@ -335,7 +335,10 @@ TEST(ColorCodec, WhereTheGeometryWouldBeRefinedTheColourGridsOwnLevelIsTriedToo)
     options.bytes = bytes;
     CompressReport report;
     const std::vector<uint8_t> file = compressOrFail(blob(), options, &report);
-    EXPECT_TRUE(hasStage(report, "geometry on the colour grid")) << bytes;
+    // Coded on the colour grid's level by one of the two trials that can (the share far from the
+    // search's 0.25 codes both neighbouring levels first).
+    EXPECT_TRUE(hasStage(report, "geometry on the colour grid") || hasStage(report, "color split on the next level"))
+        << bytes;
     EXPECT_EQ(report.level, 5) << bytes;
     EXPECT_EQ(report.color_level, 5) << bytes;
     EXPECT_FALSE(hasStage(report, "geometry check")) << bytes;  // nothing is refined
