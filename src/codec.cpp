@@ -1261,16 +1261,18 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
   const int base = gridLevelFor(n, 0);
   auto searched = [&](int l) { return searchConsiders(l, base); };
   // The level search weighs the geometry alone, at the colour share kLevelSearchShare when the
-  // share is automatic. Where the split then gave colour much more or much less, the geometry has
-  // another part of the budget than the search assumed, and the two neighbouring levels the search
-  // considers are coded with the automatic split too; the lowest distortion is kept. (Both: less
-  // colour leaves the geometry more bytes, but on a coarser geometry grid the colour grid, and so
-  // the split, differ; the chameleon at 2 bpp took share 0.07 on level 5 and scores better with
-  // share 0.5 on level 4.)
+  // share is automatic. Where the split then gave colour much more (less), the geometry has less
+  // (more) of the budget than the search assumed, and the next coarser (finer) level the search
+  // considers is coded with the automatic split too; the lowest distortion is kept. Where it gave
+  // colour much less, the coarser level is coded too: the geometry on the searched level may be
+  // what left colour so little (the chameleon at 2 bpp took share 0.07 on level 5, combined
+  // 41.44 dB, and scores 41.97 with share 0.5 on level 4).
   constexpr double kShareTolerance = 0.1;
-  if (automatic_split && level_search && std::abs(r.color_share - kLevelSearchShare) > kShareTolerance) {
-    const int searched_level = level;
-    for (int other : {searched_level - 1, searched_level + 1}) {
+  if (automatic_split && level_search) {
+    std::vector<int> others;
+    if (r.color_share > kLevelSearchShare + kShareTolerance) others = {level - 1};
+    if (r.color_share < kLevelSearchShare - kShareTolerance) others = {level + 1, level - 1};
+    for (int other : others) {
       if (!searched(other)) continue;
       keepIfBetter("color split on the next level", options, other);
       coded_levels.push_back(other);
