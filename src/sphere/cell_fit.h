@@ -8,7 +8,7 @@
 // to one side of it: on a convex patch of radius R and curvature κ all of them below the vertex, by
 // κR²/4 on average. Moving the vertex along the cell's mean normal by the mean offset of its
 // surfels puts it on their least-squares plane; on the bunny at 0.57 bpp this raised D2 from 61.10
-// to 61.80 dB with E_RMS lower too (docs/compression.md). Only the encoder changes: the decoder
+// to 61.79 dB with E_RMS lower too (docs/compression.md). Only the encoder changes: the decoder
 // decodes what it is given.
 #pragma once
 
