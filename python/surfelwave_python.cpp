@@ -397,7 +397,8 @@ py::tuple pyCompress(py::object surfels, py::object positions, py::object normal
                      bool color, bool joint_color, double color_weight, std::optional<double> color_share,
                      double color_importance, std::optional<int> color_level_offset, std::optional<double> snap_plane, std::size_t refs, std::optional<int> level_offset, bool trim_holes,
                      bool drop_outliers, bool refine_hint, bool allow_folds, const std::string& frames, double area_warp,
-                     bool fit_cells, py::object sphere, bool map_quality, std::optional<int> threads) {
+                     bool fit_cells, const std::string& optimize, py::object sphere, bool map_quality,
+                     std::optional<int> threads) {
   checkThreads(threads);
   const auto start = std::chrono::steady_clock::now();
   sw::SurfelSet s;
@@ -450,6 +451,9 @@ py::tuple pyCompress(py::object surfels, py::object positions, py::object normal
   options.frames = choice<sw::DetailFrames>(
       "frames", frames,
       {{"auto", sw::DetailFrames::kAuto}, {"local", sw::DetailFrames::kLocal}, {"xyz", sw::DetailFrames::kXyz}});
+  options.optimize = choice<sw::Optimize>(
+      "optimize", optimize,
+      {{"balanced", sw::Optimize::kBalanced}, {"d2", sw::Optimize::kD2}, {"e-rms", sw::Optimize::kErms}});
   if (!sphere.is_none()) options.sphere = vectorRows(sphere, "sphere", py::ssize_t(s.size()));
 
   sw::CompressReport report;
@@ -858,13 +862,13 @@ Cost: O(resolution^2 + count log count).)");
         "bytes"_a = py::none(), "max_error"_a = py::none(), "color"_a = true, "joint_color"_a = false, "color_weight"_a = 0.1,
         "color_share"_a = py::none(), "color_importance"_a = 0.01, "color_level_offset"_a = py::none(), "snap_plane"_a = py::none(), "refs"_a = 100,
         "level_offset"_a = py::none(), "trim_holes"_a = true, "drop_outliers"_a = true, "refine_hint"_a = true, "allow_folds"_a = false, "frames"_a = "auto",
-        "area_warp"_a = 0.2, "fit_cells"_a = true, "sphere"_a = py::none(), "map_quality"_a = false, "threads"_a = py::none(),
-        R"(compress(surfels=None, *, positions=None, normals=None, colors=None, radii=None, bpp=None, bytes=None, max_error=None, color=True, joint_color=False, color_weight=0.1, color_share=None, color_importance=0.01, color_level_offset=None, snap_plane=None, refs=100, level_offset=None, trim_holes=True, drop_outliers=True, refine_hint=True, allow_folds=False, frames="auto", area_warp=0.2, fit_cells=True, sphere=None, map_quality=False, threads=None) -> (bytes, dict)
+        "area_warp"_a = 0.2, "fit_cells"_a = true, "optimize"_a = "balanced", "sphere"_a = py::none(), "map_quality"_a = false, "threads"_a = py::none(),
+        R"(compress(surfels=None, *, positions=None, normals=None, colors=None, radii=None, bpp=None, bytes=None, max_error=None, color=True, joint_color=False, color_weight=0.1, color_share=None, color_importance=0.01, color_level_offset=None, snap_plane=None, refs=100, level_offset=None, trim_holes=True, drop_outliers=True, refine_hint=True, allow_folds=False, frames="auto", area_warp=0.2, fit_cells=True, optimize="balanced", sphere=None, map_quality=False, threads=None) -> (bytes, dict)
 
 Compresses one connected genus-0 surface to a .sfw stream, byte for byte what `surfelwave compress`
 writes for the same surfels and options (the CLI flag of each option: --bpp, --bytes, --max-error,
 --no-color, --color-weight, --refs, --level-offset, --no-trim, --keep-outliers (drop_outliers=False), --allow-folds, --local-frames/--xyz-details,
---area-warp, --no-cell-fit (fit_cells=False), --map-quality).
+--area-warp, --no-cell-fit (fit_cells=False), --optimize, --map-quality).
 The surfels come as a dict or as positions=, normals=, ... arrays; missing normals and radii are estimated.
 Rate, at most one of: bpp (bits per input surfel, header included: a file of floor(bpp * N / 8) bytes),
 bytes (a file of at most this many bytes), max_error (the smallest file whose decoded E_RMS, d_bb units,

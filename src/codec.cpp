@@ -412,9 +412,14 @@ struct Prepared {
   std::optional<MlsReference> mls;               // of `work`, for the E_RMS of the level search's scores
 };
 
-// The level search's score of a decoded surface: 2 ln E_RMS + ln D2 MSE, the geometric mean of
-// the paper's measure and pc_error's, so that a dB of either counts the same (lower is better).
-Result<double> surfaceScore(Prepared& prepared, const SurfelSet& decoded) {
+// The level search's score of a decoded surface (lower is better): 2 ln E_RMS + ln D2 MSE, the
+// geometric mean of the paper's measure and pc_error's, so that a dB of either counts the same;
+// or one of them alone, doubled (Optimize).
+Result<double> surfaceScore(Prepared& prepared, const SurfelSet& decoded, Optimize optimize) {
+  Result<PointMetrics> m = prepared.metrics->against(decoded);
+  if (!m.ok()) return m.status();
+  const double d2_term = std::log(std::max(symmetricD2(*m), 1e-300));
+  if (optimize == Optimize::kD2) return 2.0 * d2_term;
   if (!prepared.mls) {
     Result<MlsReference> reference = MlsReference::prepare(prepared.work);
     if (!reference.ok()) return reference.status();
@@ -422,9 +427,8 @@ Result<double> surfaceScore(Prepared& prepared, const SurfelSet& decoded) {
   }
   Result<MlsError> e = prepared.mls->against(decoded);
   if (!e.ok()) return e.status();
-  Result<PointMetrics> m = prepared.metrics->against(decoded);
-  if (!m.ok()) return m.status();
-  return 2.0 * std::log(std::max(e->e_rms, 1e-150)) + std::log(std::max(symmetricD2(*m), 1e-300));
+  const double e_term = 2.0 * std::log(std::max(e->e_rms, 1e-150));
+  return optimize == Optimize::kErms ? 2.0 * e_term : e_term + d2_term;
 }
 
 // The file on the level-`level` grid: every stage from the resampling on. `r` keeps what the
@@ -1065,7 +1069,7 @@ Result<LevelChoice> chooseLevel(Prepared& prepared, const CompressOptions& optio
     ++r.level_trials;
     Result<DecodedSurface> decoded = decompress(file->data(), file->size());
     if (!decoded.ok()) return decoded.status();
-    Result<double> score = surfaceScore(prepared, decoded->surfels);
+    Result<double> score = surfaceScore(prepared, decoded->surfels, options.optimize);
     if (!score.ok()) return score.status();
     const double key = *score + kLevelSearchStep * level;
     if (key < best_key) {
@@ -1095,8 +1099,11 @@ Result<LevelChoice> chooseLevel(Prepared& prepared, const CompressOptions& optio
   if (!prepared.unwarped.empty()) {
     if (Status s = tryOtherMap(base); !s.ok()) return s;
   }
-  for (int coarser = base - 1; coarser >= base - kSearchBelow; --coarser) {
-    if (!searchConsiders(coarser, base)) break;
+  // Optimising D2 alone, the search goes on below J − kSearchBelow down to level 1: D2 rewards
+  // few accurate points, and those trials are cheap (the bunny's 0.06 bpp file: J and J + 1 beat
+  // J − 1 and J − 2, level 2 beats them all).
+  for (int coarser = base - 1; coarser >= 1; --coarser) {
+    if (!searchConsiders(coarser, base) && options.optimize != Optimize::kD2) break;
     if (Status s = trial(coarser); !s.ok()) return s;
   }
   for (int finer = base + 1; finer <= base + kSearchAbove && best.level == finer - 1; ++finer) {
@@ -1116,13 +1123,13 @@ Result<LevelChoice> chooseLevel(Prepared& prepared, const CompressOptions& optio
 // The refinement hint (CompressOptions::refine_hint): decodes the geometry-only `file` of level
 // `level` (level-search score `coded_score`) one level finer and, where that surface scores lower,
 // sets the header's kFlagRefine. The masks and coefficients are unchanged.
-Status chooseRefinement(Prepared& prepared, int level, double coded_score, std::vector<uint8_t>& file,
-                        CompressReport& r) {
+Status chooseRefinement(Prepared& prepared, int level, double coded_score, Optimize optimize,
+                        std::vector<uint8_t>& file, CompressReport& r) {
   DecompressOptions finer;
   finer.level = level + 1;
   Result<DecodedSurface> refined = decompress(file.data(), file.size(), finer);
   if (!refined.ok()) return refined.status();
-  Result<double> score = surfaceScore(prepared, refined->surfels);
+  Result<double> score = surfaceScore(prepared, refined->surfels, optimize);
   if (!score.ok()) return score.status();
   if (!(*score < coded_score)) return Status();
   Result<ContainerView> view = readContainer(file.data(), file.size());
@@ -1228,7 +1235,7 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
           Icosphere::vertexCount(level + 1) <= kMaxTrialVertices) {
         StageClock refine_clock(r.stages, options.progress);
         refine_clock.begin("refine hint", 0.98);
-        if (Status s = chooseRefinement(prepared, level, choice->score, file, r); !s.ok()) return s;
+        if (Status s = chooseRefinement(prepared, level, choice->score, options.optimize, file, r); !s.ok()) return s;
         refine_clock.finish();
       }
       if (options.progress) options.progress("done", 1.0);

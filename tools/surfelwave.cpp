@@ -538,6 +538,7 @@ struct CompressArgs {
   bool joint_color = false;
   bool no_color = false;
   std::string level_offset = "auto";  // or an integer
+  std::string optimize = "balanced";  // or d2, e-rms
   bool no_trim = false;
   bool keep_outliers = false;
   bool no_refine = false;
@@ -592,6 +593,7 @@ sw::Result<std::vector<uint8_t>> compressToFile(const CompressArgs& a, const sw:
   if (a.snap_plane != "auto") options.snap_plane_factor = std::stod(a.snap_plane);
   options.joint_color = a.joint_color;
   if (a.level_offset != "auto") options.level_offset = std::stoi(a.level_offset);
+  options.optimize = a.optimize == "d2" ? sw::Optimize::kD2 : a.optimize == "e-rms" ? sw::Optimize::kErms : sw::Optimize::kBalanced;
   options.mapping.references = a.refs;
   options.trim_holes = !a.no_trim;
   options.drop_outliers = !a.keep_outliers;
@@ -894,10 +896,10 @@ std::string batchOptionsKey(const CompressArgs& a) {
   std::snprintf(key, sizeof key,
                 "bpp=%.15g bytes=%zu refs=%zu color_weight=%.15g color=%d joint_color=%d color_share=%.15g "
                 "color_importance=%.15g color_level_offset=%s snap_plane=%s level_offset=%s trim=%d outliers=%d allow_folds=%d "
-                "area_warp=%.15g refine=%d",
+                "area_warp=%.15g refine=%d cell_fit=%d frames=%d%d optimize=%s",
                 a.bpp, a.bytes, a.refs, a.color_weight, !a.no_color, a.joint_color, a.color_share, a.color_importance,
                 a.color_level_offset.c_str(), a.snap_plane.c_str(), a.level_offset.c_str(), !a.no_trim, !a.keep_outliers, a.allow_folds,
-                a.area_warp, !a.no_refine);
+                a.area_warp, !a.no_refine, !a.no_cell_fit, a.xyz_details, a.local_frames, a.optimize.c_str());
   return key;
 }
 
@@ -1221,6 +1223,12 @@ std::pair<CLI::Option*, CLI::Option*> addCodecFlags(CLI::App* command, CompressA
                    "-2, -1, 0, +1 for this file and rate")
       ->default_val("auto")
       ->check(CLI::IsMember({"auto", "-3", "-2", "-1", "0", "1", "2", "3"}));
+  command
+      ->add_option("--optimize", args.optimize,
+                   "What the automatic grid level minimises: balanced (E_RMS and D2 PSNR alike), d2 (pc_error's D2 "
+                   "alone: coarser grids of more accurate points) or e-rms (the paper's MLS error alone)")
+      ->default_val("balanced")
+      ->check(CLI::IsMember({"balanced", "d2", "e-rms"}));
   command->add_flag("--allow-folds", args.allow_folds,
                     "Code a surface that is not genus 0 (or whose map stays folded) anyway");
   command->add_flag("--map-quality", args.map_quality,

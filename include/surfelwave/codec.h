@@ -20,6 +20,14 @@ namespace surfelwave {
 
 enum class DetailFrames { kAuto, kLocal, kXyz };
 
+// What the level search (and the refinement hint) minimises over the decoded surface: kBalanced
+// 2 ln E_RMS + ln D2 MSE, the geometric mean of the paper's measure and pc_error's; kD2 2 ln D2 MSE
+// (for users who measure with pc_error: D2 rewards fewer, more accurate points, so it takes
+// coarser grids, and its search goes on below J − 2 while the coarser level wins; no MLS error is
+// computed); kErms 4 ln E_RMS (the paper's measure alone). Each counts a dB of what it measures
+// the same, so kLevelSearchStep keeps its meaning.
+enum class Optimize { kBalanced, kD2, kErms };
+
 // The level search's price of a finer grid level: it must lower the score 2 ln E_RMS + ln D2 MSE
 // by this much per level to be chosen (5 % of E_RMS, or 0.43 dB of D2). Between two levels that
 // score about alike, the coarser file's prefixes decode closer to the files of their size (its
@@ -70,12 +78,13 @@ struct CompressOptions {
   // per file among J − 2, J − 1, J and J + 1 (J + 1 only when J beats both coarser ones, up to 8
   // grid vertices per surfel, grids of at most 200,000 vertices, inputs of at most 100,000
   // surfels) by coding the geometry at each, decoding it and keeping the smallest
-  // 2 ln E_RMS + ln D2 MSE (the geometric mean of the paper's measure and pc_error's)
-  // + kLevelSearchStep · level. Three or four trial files (more with the area warp); with
+  // 2 ln E_RMS + ln D2 MSE (the geometric mean of the paper's measure and pc_error's; `optimize`
+  // can make it either alone) + kLevelSearchStep · level. Three or four trial files (more with the area warp); with
   // max_error, or without a rate, J. On the shared models a finer grid halves E_RMS where the map
   // is good (max-planck) and a coarser one gains D2 where it crushes thin parts (the bunny's ears,
   // the armadillo's limbs), at some cost in E_RMS.
   std::optional<int> level_offset;
+  Optimize optimize = Optimize::kBalanced;
   // Send a coarse mask of the grid regions that lie in the input's holes (farther than
   // trim_factor × the nearest surfel's radius from every surfel); the decoder drops them.
   bool trim_holes = true;

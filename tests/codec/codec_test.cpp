@@ -598,6 +598,52 @@ TEST(Codec, TheAutomaticLevelKeepsTheBestOfItsCandidates) {
   }
 }
 
+// Optimising one measure alone (CompressOptions::optimize), the search keeps the candidate with
+// the lowest 2 ln D2 MSE (or 4 ln E_RMS) + kLevelSearchStep · level; for D2 it codes every level
+// from J down to 1. At the low rate D2 takes a grid coarser than J − 2 (the balanced search
+// cannot), at a cost in E_RMS.
+TEST(Codec, OptimizingOneMeasureKeepsTheBestCandidateForIt) {
+  for (std::size_t bytes : {130, 2400}) {
+    for (Optimize optimize : {Optimize::kD2, Optimize::kErms}) {
+      const bool d2 = optimize == Optimize::kD2;
+      CompressOptions options;
+      options.bytes = bytes;
+      options.color = false;
+      options.area_warp = 0.0;
+      options.refine_hint = false;
+      options.optimize = optimize;
+      CompressReport report;
+      Result<std::vector<uint8_t>> automatic = compress(blob(), options, &report);
+      ASSERT_TRUE(automatic.ok()) << automatic.status().toString();
+      EXPECT_EQ(report.level_trials, d2 ? 5 : 3) << bytes;
+      double best = std::numeric_limits<double>::infinity();
+      std::vector<uint8_t> best_file;
+      for (int offset = d2 ? -4 : -2; offset <= 0; ++offset) {
+        options.level_offset = offset;
+        Result<std::vector<uint8_t>> fixed = compress(blob(), options);
+        ASSERT_TRUE(fixed.ok());
+        const SurfelSet out = decoded(*fixed).surfels;
+        double key = kLevelSearchStep * (5 + offset);
+        if (d2) {
+          Result<PointMetrics> m = pointMetrics(blob(), out);
+          ASSERT_TRUE(m.ok());
+          key += 2.0 * std::log(std::max(m->ref_to_test.d2_mse, m->test_to_ref.d2_mse));
+        } else {
+          Result<MlsError> e = mlsError(blob(), out);
+          ASSERT_TRUE(e.ok());
+          key += 4.0 * std::log(e->e_rms);
+        }
+        if (key < best) {
+          best = key;
+          best_file = std::move(*fixed);
+        }
+      }
+      EXPECT_EQ(*automatic, best_file) << bytes << " " << d2;
+      if (d2 && bytes == 130) EXPECT_LT(report.level, 3);
+    }
+  }
+}
+
 // The cell fit (CompressOptions::fit_cells) moves each grid vertex onto the least-squares plane of
 // the surfels nearest to it. Coded nearly losslessly on the blob's levels 3, 4 and 5 (about 4.7,
 // 1.2 and 0.3 surfels per vertex), it lowers D2 from the reference to the decoded surface along the

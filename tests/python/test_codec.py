@@ -17,6 +17,9 @@ OPTION_SETS = [
     ({"bytes": 800, "color_share": 0.4, "color_level_offset": 1, "snap_plane": 2.0},
      ["--bytes", 800, "--color-share", 0.4, "--color-level-offset", 1, "--snap-plane", 2.0]),
     ({"bytes": 700, "color_importance": 0.1, "map_quality": True}, ["--bytes", 700, "--color-importance", 0.1, "--map-quality"]),
+    ({"bytes": 300, "color": False, "optimize": "d2"}, ["--bytes", 300, "--no-color", "--optimize", "d2"]),
+    ({"bytes": 300, "color": False, "optimize": "e-rms", "fit_cells": False},
+     ["--bytes", 300, "--no-color", "--optimize", "e-rms", "--no-cell-fit"]),
 ]
 
 # Keys whose values are timings or process measures, not results.
@@ -67,7 +70,7 @@ def test_snap_plane_reaches_the_encoder(blob):
     assert near["snap_mask_bytes"] > far["snap_mask_bytes"]
 
 
-@pytest.mark.parametrize("options,flags", OPTION_SETS[1:], ids=["bpp-xyz-nocolor", "bytes-local-joint", "share-fine", "importance"])
+@pytest.mark.parametrize("options,flags", OPTION_SETS[1:], ids=["bpp-xyz-nocolor", "bytes-local-joint", "share-fine", "importance", "d2", "erms-nofit"])
 def test_compress_is_byte_identical_to_the_cli(blob, blob_ply, tmp_path, cli, options, flags):
     out = tmp_path / "cli.sfw"
     cli_report = cli("compress", blob_ply, out, *flags, "--json", json_output=True)
@@ -256,6 +259,8 @@ def test_bad_compress_arguments(blob):
         surfelwave.compress(blob, positions=blob["positions"])
     with pytest.raises(ValueError, match="frames: expected one of 'auto', 'local', 'xyz', got 'abc'"):
         surfelwave.compress(blob, frames="abc")
+    with pytest.raises(ValueError, match="optimize: expected one of 'balanced', 'd2', 'e-rms', got 'psnr'"):
+        surfelwave.compress(blob, optimize="psnr")
     with pytest.raises(ValueError, match="threads: must be at least 1"):
         surfelwave.compress(blob, threads=0)
     with pytest.raises(ValueError, match="snap_plane: must be positive"):
