@@ -25,7 +25,7 @@ import argparse, csv, json, math, os, sys, time
 
 import numpy as np
 
-from rd_bench import read_ply_vertices, run
+from rd_bench import header_bytes, read_ply_vertices, run
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 DATA = os.path.normpath(os.path.join(HERE, '..', '..', 'shared', 'data'))
@@ -151,7 +151,7 @@ def main():
                     for alone, nbytes in (('geometry-only', c['bytes'] - c['color_stream_bytes'] - c['header_bytes']),
                                           ('geometry-stream', c['trim_mask_bytes'] + c['geometry_stream_bytes'])):
                         rows.append(geometry_only(sw, name, ref, mapped, extra, rate, alone,
-                                                  nbytes + GEOMETRY_HEADER_BYTES, n, a.color_importance, out))
+                                                  nbytes + header_bytes(n), n, a.color_importance, out))
         if not a.no_draco:
             draco(sw, name, ref, v, out, a, rows)
         renders(sw, name, kind, ref, out, rows)
@@ -166,7 +166,6 @@ def main():
     table(rows, modes, rates)
 
 
-GEOMETRY_HEADER_BYTES = 78  # a geometry-only file's header (docs/FORMAT.md §1)
 
 
 def geometry_only(sw, name, ref, mapped, extra, rate, kind, nbytes, n, importance, out):

@@ -32,7 +32,14 @@ MODELS = {
 }
 RATES = [0.06, 0.1, 0.17, 0.25, 0.5, 1, 2, 4]
 DRACO_QP = range(4, 13)
-HEADER_BYTES = 78  # a geometry-only .sfw header (docs/FORMAT.md)
+
+
+def header_bytes(surfels):
+    """A geometry-only .sfw header (docs/FORMAT.md, version 2.0): 44 bytes and the LEB128 surfel count."""
+    count = 1
+    while surfels >= 1 << (7 * count):
+        count += 1
+    return 44 + count
 
 
 def run(args, **kw):
@@ -121,7 +128,7 @@ def main():
         for rate in rates:
             sfw = os.path.join(out, f'{name}-{rate}.sfw')
             dec = os.path.join(out, f'{name}-{rate}-dec.ply')
-            if rate * n / 8 < HEADER_BYTES + 8:
+            if rate * n / 8 < header_bytes(n) + 8:
                 print(f'  surfelwave {rate:5} bpp: {rate * n / 8:.0f} bytes do not hold the header; skipped',
                       file=sys.stderr)
                 continue

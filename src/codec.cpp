@@ -55,18 +55,37 @@ int gridLevelFor(std::size_t surfels, int offset) {
   return std::clamp(j + offset, 1, kMaxLevel);
 }
 
+// The header bytes of a file of `surfels` input surfels with geometry, colour (joint unless split)
+// or both in streams of their own.
+std::size_t headerBytes(std::size_t surfels, bool color, bool split) {
+  ContainerHeader h;
+  h.surfel_count = uint32_t(surfels);
+  h.layout = uint8_t(kLayoutGeometry | (color ? kLayoutColor : 0));
+  h.flags = split ? kFlagSplitColor : 0;
+  return containerHeaderSize(h);
+}
+
 // The KLT as the file stores it: the basis rounded to multiples of 2^-14, the mean to float. The
 // encoder applies exactly the stored matrix, the decoder its inverse.
+// In a version-2.0 file (a basis of three channels) the basis is instead the rotation of its
+// quantised quaternion, a reflection made a rotation first by turning its last column round.
 void quantiseKlt(const Klt& klt, ContainerHeader& header) {
   const Eigen::Index c = klt.basis.rows();
   header.klt_mean.resize(std::size_t(c));
   header.klt_basis.resize(std::size_t(c * c));
-  for (Eigen::Index r = 0; r < c; ++r) {
-    header.klt_mean[std::size_t(r)] = float(klt.mean[r]);
+  for (Eigen::Index r = 0; r < c; ++r) header.klt_mean[std::size_t(r)] = float(klt.mean[r]);
+  if (c == 3) {
+    Eigen::Matrix3d rotation = klt.basis;
+    if (rotation.determinant() < 0.0) rotation.col(2) = -rotation.col(2);
+    header.geometry_rotation = quantiseRotation(rotation);
+    const std::array<int16_t, 9> basis = rotationBasis(header.geometry_rotation);
+    header.klt_basis.assign(basis.begin(), basis.end());
+    return;
+  }
+  for (Eigen::Index r = 0; r < c; ++r)
     for (Eigen::Index k = 0; k < c; ++k)
       header.klt_basis[std::size_t(r * c + k)] =
           int16_t(std::clamp(std::lround(klt.basis(r, k) * 16384.0), -32767L, 32767L));
-  }
 }
 
 // A new vertex of a refinement whose edge is longer than this many times the median edge of its
@@ -514,8 +533,8 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
                       " (pulled back onto the surface), where a genus-0 surface maps without folds. The surfels have " +
                       describeSurfelTopology(topology) + cause + ". allow_folds (--allow-folds) codes it anyway, badly");
   }
-  r.header_bytes = containerHeaderSize(r.channels, split);
-  const std::size_t coded_header_bytes = containerHeaderSize(channels);  // of a file of the coded channels alone
+  r.header_bytes = headerBytes(n, with_color, split);
+  const std::size_t coded_header_bytes = headerBytes(n, channels > 3, false);  // of a file of the coded channels alone
   r.trimmed_vertices = r.trim_mask_bytes = r.snapped_vertices = r.snap_mask_bytes = 0;  // a report may be reused
   r.outlier_vertices = r.outlier_mask_bytes = 0;
   // Each mask as its size (LEB128), its level, the mask: the hole mask at the stream's start, the
@@ -629,8 +648,10 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
   // The KLT and the weighted coefficients with or without local frames, each computed once.
   struct Transformed {
     bool ready = false;
+    Eigen::Vector3f center;
     std::vector<float> mean;
     std::vector<int16_t> basis;
+    std::array<int16_t, 3> rotation{};
     Eigen::MatrixXd coefficients;
   };
   std::array<Transformed, 2> transformed;  // [0] x, y, z details, [1] local frames
@@ -638,20 +659,32 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
   auto transform = [&](bool local_frames) {
     Transformed& t = transformed[local_frames];
     if (!t.ready) {
-      quantiseKlt(local_frames ? kltWithGeometryInPlace(*signal, wavelet->integrals(level))
-                               : fitKlt(*signal, wavelet->integrals(level)),
-                  header);
+      const Klt klt = local_frames ? kltWithGeometryInPlace(*signal, wavelet->integrals(level))
+                                   : fitKlt(*signal, wavelet->integrals(level));
+      quantiseKlt(klt, header);
+      Eigen::RowVectorXd mean = headerMean(header);
+      t.center = center.cast<float>();
+      if (header.compact()) {
+        // Version 2.0 stores no geometry mean: it moves the center, and the geometry is coded
+        // about the center as stored (in float).
+        t.center = (center + double(header.scale) * klt.mean.head<3>()).cast<float>();
+        mean.head<3>() = ((t.center.cast<double>() - center) * inv_scale).transpose();
+        std::fill(header.klt_mean.begin(), header.klt_mean.begin() + 3, 0.0f);
+      }
       t.mean = header.klt_mean;
       t.basis = header.klt_basis;
-      t.coefficients = (signal->rowwise() - headerMean(header)) * header.kltBasis();
+      t.rotation = header.geometry_rotation;
+      t.coefficients = (signal->rowwise() - mean) * header.kltBasis();
       wavelet->forward(t.coefficients);
       if (local_frames) geometryToLocalFrames(*wavelet, t.coefficients);
       weightCoefficients(*wavelet, local_frames, true, t.coefficients);
       t.ready = true;
     }
     header.flags = uint8_t(local_frames ? header.flags | kFlagLocalFrames : header.flags & ~kFlagLocalFrames);
+    header.center = t.center;
     header.klt_mean = t.mean;
     header.klt_basis = t.basis;
+    header.geometry_rotation = t.rotation;
     coefficients = &t.coefficients;
   };
   transform(options.frames != DetailFrames::kXyz);
@@ -756,6 +789,7 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
         full.klt_basis[std::size_t(row * 6 + col)] = header.klt_basis[std::size_t(row * 3 + col)];
         full.klt_basis[std::size_t((row + 3) * 6 + col + 3)] = color_header.klt_basis[std::size_t(row * 3 + col)];
       }
+    full.color_rotation = color_header.geometry_rotation;
     full.color_share = share;
     full.color_level = uint8_t(color_level);
     r.color_level = color_level;
@@ -1050,10 +1084,10 @@ Result<LevelChoice> chooseLevel(Prepared& prepared, const CompressOptions& optio
   geometry.progress = nullptr;
   if (split) {
     const double share = options.color_share >= 0.0 ? options.color_share : kLevelSearchShare;
-    const std::size_t header = containerHeaderSize(6, true);
+    const std::size_t header = headerBytes(n, true, true);
     geometry.color = false;
     geometry.bits_per_surfel = 0.0;
-    geometry.bytes = containerHeaderSize(3) + std::size_t(double(limit > header ? limit - header : 0) * (1.0 - share));
+    geometry.bytes = headerBytes(n, false, false) + std::size_t(double(limit > header ? limit - header : 0) * (1.0 - share));
   }
   const int base = gridLevelFor(n, 0);
   LevelChoice best;
@@ -1351,7 +1385,7 @@ Result<DecodedSurface> decompress(const uint8_t* data, std::size_t size, const D
   r.color_level = r.split_color ? header.color_level : 0;
   r.local_frames = (header.flags & kFlagLocalFrames) != 0;
   r.truncated = view->truncated;
-  r.bytes_read = containerHeaderSize(header.channels(), (header.flags & kFlagSplitColor) != 0) + view->stream_available;
+  r.bytes_read = view->header_size + view->stream_available;
   const int channels = header.channels();
   const std::shared_ptr<const Icosphere> coded_grid = Icosphere::get(coded_level);
   const uint8_t* stream = view->stream;
@@ -1372,8 +1406,8 @@ Result<DecodedSurface> decompress(const uint8_t* data, std::size_t size, const D
     used += 2;  // the last size byte and the level
     if (stream_size < used + mask_size)
       return Status(ErrorCode::kTruncated, std::string("cut inside the ") + what + ", before the first coefficient");
-    // Since 1.6 bit 7 of the level byte says which model codes the flags.
-    const bool models = header.minor >= 6;
+    // Since 1.6 (and in 2.0) bit 7 of the level byte says which model codes the flags.
+    const bool models = header.major >= 2 || header.minor >= 6;
     const MaskModel model = models && (stream[used - 1] & 0x80) ? MaskModel::kNeighbours : MaskModel::kEdgeEnds;
     mask_level = models ? stream[used - 1] & 0x7F : stream[used - 1];
     if (required >= 0 && mask_level != required)

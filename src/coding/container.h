@@ -5,6 +5,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <array>
 #include <cstddef>
 #include <cstdint>
 #include <string>
@@ -14,8 +15,11 @@
 
 namespace surfelwave {
 
-inline constexpr uint8_t kFormatMajor = 1;
-inline constexpr uint8_t kFormatMinor = 8;  // a file is written as the oldest minor version that has its flags (writeContainer)
+// Version 2.0 (the compact header) holds every file whose basis is a rotation per three channels:
+// geometry alone, or geometry and colour in streams of their own. A file with the paper's joint
+// x, y, z, r, g, b KLT is written as 1.x, whose minor is the oldest that has its flags.
+inline constexpr uint8_t kFormatMajor = 2;
+inline constexpr uint8_t kFormatMinor = 8;  // of version 1 (writeContainer)
 inline constexpr int kMaxLevel = 10;
 inline constexpr int kMaxChannels = 8;
 
@@ -64,14 +68,26 @@ struct ContainerHeader {
   uint32_t color_stream_bytes = 0;
   uint32_t stream_size = 0;                          // bytes of the complete coefficient stream
   uint32_t stream_crc = 0;                           // CRC-32 of the complete coefficient stream
+  // Version 2.0: each three channels' basis is the rotation of a unit quaternion (x, y, z) × 2^-15
+  // with w ≥ 0 (rotationBasis gives klt_basis from them), and the geometry's mean is 0.
+  std::array<int16_t, 3> geometry_rotation{}, color_rotation{};
 
   int channels() const { return 3 * (((layout & kLayoutGeometry) != 0) + ((layout & kLayoutColor) != 0)); }
+  // Written as 2.0: a basis of rotations, unless major says 1 (a file read from version 1).
+  bool compact() const { return major >= 2 && (layout == kLayoutGeometry || (flags & kFlagSplitColor) != 0); }
   Eigen::MatrixXd kltBasis() const;  // channels × channels, dequantised
 };
 
-// Bytes of a header with `channels` channels (version 1.0/1.1, or 1.2 with split colour streams);
-// the stream starts right after it.
+// Bytes of a version 1 header with `channels` channels (1.0/1.1, or 1.2 with split colour
+// streams); the stream starts right after it.
 std::size_t containerHeaderSize(int channels, bool split_color = false);
+// Bytes of the header of a file like `header` (its layout, flags and surfel count).
+std::size_t containerHeaderSize(const ContainerHeader& header);
+
+// The quaternion of a 3 × 3 rotation `basis` (y = x · basis), quantised, and the basis that the
+// quantised quaternion stands for, row-major in multiples of 2^-14: what encoder and decoder apply.
+std::array<int16_t, 3> quantiseRotation(const Eigen::Matrix3d& basis);
+std::array<int16_t, 9> rotationBasis(const std::array<int16_t, 3>& rotation);
 
 // header (with stream_size and stream_crc filled in from `stream`) followed by the stream.
 std::vector<uint8_t> writeContainer(ContainerHeader header, const uint8_t* stream, std::size_t stream_size);
@@ -82,6 +98,7 @@ struct ContainerView {
   std::size_t stream_available = 0;  // ≤ header.stream_size
   bool truncated = false;            // stream_available < header.stream_size: the checksum was not verified
   std::size_t trailing_bytes = 0;    // bytes after the stream, ignored
+  std::size_t header_size = 0;       // where the stream starts
 };
 
 // Parses and checks a container held in [data, data + size). `name` is used in messages.

@@ -273,7 +273,7 @@ TEST(Cli, CompressColourFlagsChooseTheSplitOrTheJointStream) {
   CliRun r = run("compress " + in.string() + " " + out + " --bytes 900 --color-share 0.3 --json");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   for (const char* key : {"\"split_color\": true", "\"color_share\": 0.3", "\"color_level\": 4", "\"split_trials\": 0",
-                          "\"header_bytes\": 155", "\"bytes\": 900"})
+                          "\"header_bytes\": 75", "\"bytes\": 900"})
     EXPECT_NE(r.out.find(key), std::string::npos) << key << " in " << r.out;
   for (const char* key : {"\"mapping_error_rms\": null", "\"flipped_grid_fraction\": null"})  // only with --map-quality
     EXPECT_NE(r.out.find(key), std::string::npos) << key << " in " << r.out;
@@ -306,7 +306,7 @@ TEST(Cli, InfoOfAStreamSaysWhatItsHeaderAndMasksSay) {
   CliRun r = run("info " + out.string() + " --json");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   for (const char* key : {"\"bytes\": 900", "\"surfels_in\": 2000", "\"bits_per_surfel\": 3.6", "\"color\": \"split\"",
-                          "\"color_share\": 0.3", "\"truncated\": false", "\"format_version\": \"1."})
+                          "\"color_share\": 0.3", "\"truncated\": false", "\"format_version\": \"2.0"})
     EXPECT_NE(r.out.find(key), std::string::npos) << key << " in " << r.out;
   EXPECT_EQ(jsonNumber(r.out, "coded_level"), jsonNumber(c.out, "level"));
   for (const char* key : {"color_level", "geometry_stream_bytes", "color_stream_bytes", "trimmed_vertices",
@@ -316,7 +316,7 @@ TEST(Cli, InfoOfAStreamSaysWhatItsHeaderAndMasksSay) {
   // The text form names the stream; a damaged one is refused with the file's name.
   r = run("info " + out.string());
   ASSERT_EQ(r.exit_code, 0) << r.err;
-  EXPECT_NE(r.out.find("surfelwave stream, format 1."), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("surfelwave stream, format 2.0"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("a stream of its own"), std::string::npos) << r.out;
   std::string bytes = slurp(out);
   bytes[bytes.size() - 10] = char(bytes[bytes.size() - 10] ^ 0x55);  // the stream checksum fails

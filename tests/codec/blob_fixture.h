@@ -8,10 +8,23 @@
 #include <cmath>
 #include <vector>
 
+#include "coding/container.h"
 #include "surfelwave/generate.h"
 #include "surfelwave/prep.h"
 
 namespace surfelwave {
+
+// A whole file's header flags and size (any format version).
+inline uint8_t headerFlags(const std::vector<uint8_t>& file) {
+  Result<ContainerView> view = readContainer(file.data(), file.size());
+  EXPECT_TRUE(view.ok());
+  return view.ok() ? view->header.flags : 0;
+}
+inline std::size_t headerSize(const std::vector<uint8_t>& file) {
+  Result<ContainerView> view = readContainer(file.data(), file.size());
+  EXPECT_TRUE(view.ok());
+  return view.ok() ? view->header_size : 0;
+}
 
 inline const SurfelSet& blob() {
   static const SurfelSet surfels = [] {

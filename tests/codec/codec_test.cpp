@@ -25,7 +25,7 @@
 namespace surfelwave {
 namespace {
 
-constexpr uint8_t kFlagTrimMaskForTests = 1;  // docs/FORMAT.md: header byte 15, bit 0
+constexpr uint8_t kFlagTrimMaskForTests = 1;  // docs/FORMAT.md: the header's flags, bit 0
 
 double diagonal(const SurfelSet& s) {
   Eigen::Vector3d lo = s.position[0], hi = s.position[0];
@@ -147,11 +147,13 @@ TEST(Codec, ProgressIsAnnouncedInOrderFromTheFirstStageToDone) {
 
 TEST(Codec, EveryPrefixDecodesOrFailsCleanly) {
   const std::vector<uint8_t> full = compressed(600);
+  const std::size_t header = readContainer(full.data(), full.size())->header_size;
+  EXPECT_EQ(header, 75u);  // version 2.0 with split colour, 3000 surfels
   for (std::size_t cut = 0; cut <= full.size(); ++cut) {
     std::vector<uint8_t> prefix(full.begin(), full.begin() + std::ptrdiff_t(cut));  // exact size for ASan
     DecompressReport report;
     Result<DecodedSurface> out = decompress(prefix.data(), prefix.size(), {}, &report);
-    if (cut < 155 + 7) {  // the container header (split colour) and the geometry zerotree's own
+    if (cut < header + 7) {  // the container header (split colour) and the geometry zerotree's own
       ASSERT_FALSE(out.ok()) << cut;
       EXPECT_TRUE(out.status().code() == ErrorCode::kTruncated || out.status().code() == ErrorCode::kEmptyFile);
     } else {
@@ -342,9 +344,9 @@ TEST(Codec, TheRefinementHintIsSetWhereTheRefinedSurfaceScoresLowerAndChangesNot
   ASSERT_TRUE(hinted_report.refine);
   EXPECT_FALSE(plain_report.refine);
   ASSERT_EQ(hinted->size(), plain->size());
-  EXPECT_EQ((*hinted)[5], 8);  // format 1.8
-  EXPECT_EQ((*hinted)[15] & 128, 128);
-  EXPECT_EQ((*plain)[15] & 128, 0);
+  EXPECT_EQ((*hinted)[4], 2);  // format 2.0
+  EXPECT_EQ(headerFlags(*hinted) & 128, 128);
+  EXPECT_EQ(headerFlags(*plain) & 128, 0);
   // The header's flags byte, version and checksum aside, the files are the same.
   std::size_t differing = 0;
   for (std::size_t i = 0; i < hinted->size(); ++i) differing += (*hinted)[i] != (*plain)[i];
@@ -372,10 +374,10 @@ TEST(Codec, TheRefinementHintIsSetWhereTheRefinedSurfaceScoresLowerAndChangesNot
 
 TEST(Codec, ASingularChannelBasisIsACorruptStream) {
   // No encoder writes a singular KLT basis; with valid checksums the decoder refuses it instead of
-  // putting out non-finite points.
+  // putting out non-finite points. (Joint colour, a version-1 file: version 2.0 stores rotations.)
   CompressOptions options;
   options.bytes = 300;
-  options.color = false;
+  options.joint_color = true;
   options.level_offset = 0;
   Result<std::vector<uint8_t>> file = compress(blob(), options);
   ASSERT_TRUE(file.ok()) << file.status().toString();
@@ -435,7 +437,7 @@ TEST(Codec, AHoleIsTrimmedByTheMaskAndAClosedSurfaceSendsNone) {
   EXPECT_LT(with.trim_mask_bytes, 60u);
   EXPECT_EQ(without.trimmed_vertices, 0u);
   EXPECT_EQ(trimmed->size(), 3000u);
-  EXPECT_EQ((*trimmed)[15] & kFlagTrimMaskForTests, kFlagTrimMaskForTests);
+  EXPECT_EQ(headerFlags(*trimmed) & kFlagTrimMaskForTests, kFlagTrimMaskForTests);
   const DecodedSurface a = decoded(*trimmed), b = decoded(*untrimmed);
   EXPECT_EQ(a.surfels.size() + with.trimmed_vertices, Icosphere::vertexCount(with.level));
   EXPECT_EQ(b.surfels.size(), Icosphere::vertexCount(with.level));
@@ -458,7 +460,7 @@ TEST(Codec, AHoleIsTrimmedByTheMaskAndAClosedSurfaceSendsNone) {
   Result<std::vector<uint8_t>> whole = compress(blob(), at_3000, &closed);
   ASSERT_TRUE(whole.ok());
   EXPECT_EQ(closed.trimmed_vertices, 0u);
-  EXPECT_EQ((*whole)[15] & kFlagTrimMaskForTests, 0);
+  EXPECT_EQ(headerFlags(*whole) & kFlagTrimMaskForTests, 0);
 }
 
 // A large file's hole mask at level J is deferred behind J − 2's (version 1.7): a prefix before the
@@ -472,12 +474,12 @@ TEST(Codec, AFineHoleMaskIsDeferredBehindACoarseOne) {
   CompressReport report;
   Result<std::vector<uint8_t>> file = compress(open, options, &report);
   ASSERT_TRUE(file.ok()) << file.status().toString();
-  constexpr uint8_t kDeferredTrimFlag = 64, kDeferredFlag = 32;  // docs/FORMAT.md: header byte 15
-  ASSERT_EQ((*file)[15] & (kFlagTrimMaskForTests | kDeferredFlag | kDeferredTrimFlag),
+  constexpr uint8_t kDeferredTrimFlag = 64, kDeferredFlag = 32;  // docs/FORMAT.md: the header's flags
+  ASSERT_EQ(headerFlags(*file) & (kFlagTrimMaskForTests | kDeferredFlag | kDeferredTrimFlag),
             kFlagTrimMaskForTests | kDeferredFlag | kDeferredTrimFlag);
-  EXPECT_EQ((*file)[5], 7);
+  EXPECT_EQ((*file)[4], 2);
   const std::size_t vertices = Icosphere::vertexCount(report.level);
-  const std::size_t header = 78;
+  const std::size_t header = headerSize(*file);
   // Stream: the coarse mask block (size, level J − 2, flags), then P (u32) and P coefficient bytes.
   const std::size_t coarse_size = (*file)[header];
   ASSERT_LT(coarse_size, 0x80u);
@@ -530,14 +532,15 @@ TEST(Codec, AHoleMaskTooDearForTheStreamsStartIsDeferredAlone) {
   CompressReport report;
   Result<std::vector<uint8_t>> file = compress(open, options, &report);
   ASSERT_TRUE(file.ok()) << file.status().toString();
-  ASSERT_GT((report.trim_mask_bytes - 2) * 256, options.bytes - 78);
+  const std::size_t header = headerSize(*file);
+  ASSERT_GT((report.trim_mask_bytes - 2) * 256, options.bytes - header);
   constexpr uint8_t kDeferredTrimFlag = 64, kDeferredFlag = 32;
-  EXPECT_EQ((*file)[15] & (kFlagTrimMaskForTests | kDeferredFlag | kDeferredTrimFlag), kDeferredFlag | kDeferredTrimFlag);
+  EXPECT_EQ(headerFlags(*file) & (kFlagTrimMaskForTests | kDeferredFlag | kDeferredTrimFlag), kDeferredFlag | kDeferredTrimFlag);
   uint32_t p = 0;
-  std::memcpy(&p, file->data() + 78, 4);  // the stream starts with P: no mask before it
+  std::memcpy(&p, file->data() + header, 4);  // the stream starts with P: no mask before it
   ASSERT_GT(p, 8u);
   DecompressOptions whole_options, prefix_options;
-  prefix_options.max_bytes = 78 + 4 + p / 2;
+  prefix_options.max_bytes = header + 4 + p / 2;
   DecompressReport whole_report, prefix_report;
   Result<DecodedSurface> whole = decompress(file->data(), file->size(), whole_options, &whole_report);
   Result<DecodedSurface> prefix = decompress(file->data(), file->size(), prefix_options, &prefix_report);
@@ -603,7 +606,7 @@ TEST(Codec, TheAutomaticLevelKeepsTheBestOfItsCandidates) {
 // from J down to 1. At the low rate D2 takes a grid coarser than J − 2 (the balanced search
 // cannot), at a cost in E_RMS.
 TEST(Codec, OptimizingOneMeasureKeepsTheBestCandidateForIt) {
-  for (std::size_t bytes : {130, 2400}) {
+  for (std::size_t bytes : {100, 2400}) {
     for (Optimize optimize : {Optimize::kD2, Optimize::kErms}) {
       const bool d2 = optimize == Optimize::kD2;
       CompressOptions options;
@@ -639,7 +642,7 @@ TEST(Codec, OptimizingOneMeasureKeepsTheBestCandidateForIt) {
         }
       }
       EXPECT_EQ(*automatic, best_file) << bytes << " " << d2;
-      if (d2 && bytes == 130) EXPECT_LT(report.level, 3);
+      if (d2 && bytes == 100) EXPECT_LT(report.level, 3);
     }
   }
 }
@@ -692,11 +695,12 @@ TEST(Codec, FittingTheVerticesToTheirCellsLowersD2) {
 // that J − 2's coarser grid does not try to follow (the bunny's ears at 0.17 bpp do the same).
 TEST(Codec, TheSearchFindsJMinus2WhereJMinus1LosesToJ) {
   const std::vector<Eigen::Vector3d> map = crushedCapMap(blob(), 1.0);
-  for (std::size_t bytes : {150, 187}) {
+  for (std::size_t bytes : {112, 128}) {
     CompressOptions options;
     options.bytes = bytes;
     options.color = false;
     options.area_warp = 0.0;
+    options.refine_hint = false;  // compared with fixed-level files, which never carry it
     options.sphere = map;
     std::array<double, 3> key{};  // at offsets −2, −1, 0
     std::array<std::vector<uint8_t>, 3> fixed;
@@ -876,8 +880,8 @@ TEST(Codec, LocalFramesBeatXyzDetailsAndAreFlagged) {
     options.color = false;
     const EachFrames files = compressedEachWay(options);
     ASSERT_FALSE(files.local.empty() || files.xyz.empty() || files.chosen.empty());
-    EXPECT_EQ(files.local[15] & 2, 2);
-    EXPECT_EQ(files.xyz[15] & 2, 0);
+    EXPECT_EQ(headerFlags(files.local) & 2, 2);
+    EXPECT_EQ(headerFlags(files.xyz) & 2, 0);
     const double local_error = symmetricError(blob(), decoded(files.local).surfels);
     EXPECT_LT(local_error, symmetricError(blob(), decoded(files.xyz).surfels)) << bytes;
     // The automatic choice is one of the two, here the local frames.
@@ -925,10 +929,11 @@ TEST(Codec, TheAutomaticFramesAreTheOnesWhoseFileAndQuarterPrefixScoreLower) {
 
 TEST(Codec, RefusesTooSmallABudgetAndTooFewSurfels) {
   CompressOptions options;
-  options.bytes = 100;
+  options.bytes = 80;  // the headers (75 bytes with split colour) and the streams' first bytes need more
   Result<std::vector<uint8_t>> file = compress(blob(), options);
   ASSERT_FALSE(file.ok());
   EXPECT_EQ(file.status().code(), ErrorCode::kInvalidArgument);
+  EXPECT_NE(file.status().message().find("does not hold"), std::string::npos) << file.status().message();
   SurfelSet few;
   few.position.resize(5, Eigen::Vector3d::Zero());
   EXPECT_EQ(compress(few).status().code(), ErrorCode::kInvalidArgument);

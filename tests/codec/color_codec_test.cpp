@@ -61,8 +61,8 @@ TEST(ColorCodec, ByDefaultColourHasItsOwnStreamAndTheBudgetIsExact) {
   const std::vector<uint8_t> file = compressOrFail(blob(), options, &report);
   EXPECT_EQ(file.size(), 1600u);
   EXPECT_TRUE(report.split_color);
-  EXPECT_EQ(report.header_bytes, 155u);
-  EXPECT_EQ(report.geometry_stream_bytes + report.color_stream_bytes, 1600u - 155u);
+  EXPECT_EQ(report.header_bytes, 75u);  // version 2.0 with split colour, 3000 surfels
+  EXPECT_EQ(report.geometry_stream_bytes + report.color_stream_bytes, 1600u - 75u);
   EXPECT_GE(report.split_trials, 3);
   const auto [geometry, color] = streamsOf(file);
   EXPECT_EQ(geometry.size(), report.geometry_stream_bytes);
@@ -120,7 +120,7 @@ TEST(ColorCodec, AConstantColourSpendsAlmostNoColourBits) {
   CompressReport report;
   const std::vector<uint8_t> file = compressOrFail(flat, options, &report);
   EXPECT_LE(report.color_stream_bytes, 12u);  // the 7-byte stream header and a few bytes
-  EXPECT_GE(report.geometry_stream_bytes, 1600u - 155u - 12u);
+  EXPECT_GE(report.geometry_stream_bytes, 1600u - 75u - 12u);
   const SurfelSet out = decodeOrFail(file);
   ASSERT_TRUE(out.hasColors());
   for (const Eigen::Vector3f& c : out.color) ASSERT_LT((c - Eigen::Vector3f(0.8f, 0.4f, 0.2f)).cwiseAbs().maxCoeff(), 1e-4f);
@@ -215,7 +215,7 @@ TEST(ColorCodec, AFinerColourGridSnapsTheVerticesTheButterflyPutsOffTheSurface) 
   const SurfelSet fine = decodeOrFail(fine_file);
   EXPECT_EQ(coarse_report.snapped_vertices, 0u);
   EXPECT_GT(fine_report.snapped_vertices, 0u);
-  EXPECT_EQ(fine_file[5], 6);  // version 1.6: the snap mask is deferred, its flags modelled with their neighbours
+  EXPECT_EQ(fine_file[4], 2);  // version 2.0
   ASSERT_EQ(fine.size(), 40962u);
   const double coarse_far = farthestFromTangentPlanes(blob(), coarse), fine_far = farthestFromTangentPlanes(blob(), fine);
   // Unsnapped, the butterfly put a point 0.20 off the surface here (0.034 on the coarse grid).

@@ -8,6 +8,8 @@
 // crushedCapMap about −z), `--bytes 3000 --sphere MAP --color-share 0.4 --level-offset 0
 // --area-warp 0 --color-level-offset 1`: hole mask, a deferred snap mask of 589 flags, split
 // colour on a finer grid, every mask modelled with its same-level neighbours.
+// 2.0 (the compact header): `generate blob --count 3000 --seed 3`, `compress --bytes 400 --no-color`
+// (level 4, local frames) and `compress --bytes 900` (split colour, share and levels automatic).
 #include <gtest/gtest.h>
 
 #include <cstring>
@@ -30,6 +32,7 @@ uint64_t surfaceHash(const DecodedSurface* out) {
   for (std::size_t i = 0; i < out->surfels.size(); ++i) {
     const Eigen::Vector3f p = out->surfels.position[i].cast<float>();
     h = fnv1a(p.data(), sizeof(float) * 3, h);
+    if (!out->surfels.hasColors()) continue;
     uint8_t rgb[3];
     for (int k = 0; k < 3; ++k) rgb[k] = uint8_t(std::lround(out->surfels.color[i][k] * 255.0f));
     h = fnv1a(rgb, 3, h);
@@ -41,7 +44,8 @@ Result<DecodedSurface> decodeFile(const std::string& name, std::size_t size, Dec
   Result<std::string> bytes = readFile(std::string(SURFELWAVE_TEST_DATA) + "/" + name);
   if (!bytes.ok()) return bytes.status();
   EXPECT_EQ(bytes->size(), size);
-  const int minor = name[std::string("golden-v1.").size()] - '0';
+  const int major = name[std::string("golden-v").size()] - '0', minor = name[std::string("golden-v1.").size()] - '0';
+  EXPECT_EQ(uint8_t((*bytes)[4]), major);
   EXPECT_EQ(uint8_t((*bytes)[5]), minor);
   return decompress(reinterpret_cast<const uint8_t*>(bytes->data()), bytes->size(), {}, report);
 }
@@ -90,6 +94,28 @@ TEST(GoldenStream, Version1_6WithHoleAndSnapMasksDecodesToTheFrozenSurface) {
   EXPECT_EQ(out->surfels.size() + report.trimmed_vertices, 10242u);
   ASSERT_TRUE(out->surfels.hasColors());
   EXPECT_EQ(surfaceHash(&*out), 0x402261a57840464dull);
+}
+
+TEST(GoldenStream, Version2_0GeometryDecodesToTheFrozenSurface) {
+  DecompressReport report;
+  Result<DecodedSurface> out = decodeFile("golden-v2.0-blob-geometry-400.sfw", 400, &report);
+  ASSERT_TRUE(out.ok()) << out.status().toString();
+  EXPECT_EQ(report.coded_level, 4);
+  EXPECT_EQ(out->surfels.size(), 2562u);
+  EXPECT_FALSE(out->surfels.hasColors());
+  EXPECT_EQ(surfaceHash(&*out), 0x6d747e565e9d8c48ull);
+}
+
+TEST(GoldenStream, Version2_0WithSplitColourDecodesToTheFrozenSurface) {
+  DecompressReport report;
+  Result<DecodedSurface> out = decodeFile("golden-v2.0-blob-split-color-900.sfw", 900, &report);
+  ASSERT_TRUE(out.ok()) << out.status().toString();
+  EXPECT_EQ(report.coded_level, 5);
+  EXPECT_EQ(report.geometry_stream_bytes, 332u);
+  EXPECT_EQ(report.color_stream_bytes, 493u);
+  EXPECT_EQ(out->surfels.size(), 10242u);
+  ASSERT_TRUE(out->surfels.hasColors());
+  EXPECT_EQ(surfaceHash(&*out), 0xe6873c20d0d1400aull);
 }
 
 }  // namespace

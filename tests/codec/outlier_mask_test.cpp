@@ -63,9 +63,9 @@ TEST(OutlierMask, TheDecoderDropsTheFlaggedVerticesAndD2Falls) {
   EXPECT_EQ(without.outlier_vertices, 0u);
   EXPECT_EQ(masked->size(), 3000u);  // the mask's bytes come out of the coefficients'
   EXPECT_EQ(unmasked->size(), 3000u);
-  EXPECT_EQ((*masked)[5], 6);  // version 1.6: the mask is deferred, its flags modelled with their neighbours
-  EXPECT_EQ((*masked)[15] & kFlagOutlierMask, kFlagOutlierMask);
-  EXPECT_EQ((*unmasked)[15] & kFlagOutlierMask, 0);
+  EXPECT_EQ((*masked)[4], 2);  // version 2.0
+  EXPECT_EQ(headerFlags(*masked) & kFlagOutlierMask, kFlagOutlierMask);
+  EXPECT_EQ(headerFlags(*unmasked) & kFlagOutlierMask, 0);
   EXPECT_EQ(without.level, with.level);
 
   DecompressReport report, kept_report;
@@ -149,6 +149,7 @@ TEST(OutlierMask, PrefixesAndOtherLevelsDecodeAndAWrongMaskLevelIsRefused) {
     front.insert(front.end(), stream + 4 + p + with.outlier_mask_bytes, stream + view->stream_available);
     ContainerHeader legacy_header = view->header;
     legacy_header.flags &= uint8_t(~kFlagDeferredMasks);
+    legacy_header.major = 1;
     legacy_header.minor = 4;
     const std::vector<uint8_t> legacy = writeContainer(legacy_header, front.data(), front.size());
     ASSERT_EQ(legacy[5], 4);
@@ -240,7 +241,7 @@ TEST(OutlierMask, AWellMappedSurfaceSendsNone) {
   Result<std::vector<uint8_t>> file = compress(blob(), options, &report);
   ASSERT_TRUE(file.ok()) << file.status().toString();
   EXPECT_EQ(report.outlier_vertices, 0u);
-  EXPECT_EQ((*file)[15] & kFlagOutlierMask, 0);
+  EXPECT_EQ(headerFlags(*file) & kFlagOutlierMask, 0);
 }
 
 }  // namespace

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <Eigen/Geometry>
 #include <cstring>
 
 #include "util/crc32.h"
@@ -67,6 +68,138 @@ TEST(Container, RoundTripKeepsEveryField) {
   EXPECT_DOUBLE_EQ(r.kltBasis()(0, 1), std::ldexp(900.0 - 16000.0, -14));
 }
 
+// Version 2.0: geometry alone (or with colour in a stream of its own) in a compact header, each
+// basis the rotation of a quantised quaternion, the geometry's mean in the center.
+ContainerHeader geometryHeader(uint32_t surfels) {
+  ContainerHeader h;
+  h.surfel_count = surfels;
+  h.level = 6;
+  h.layout = kLayoutGeometry;
+  h.flags = kFlagTrimMask | kFlagRefine;
+  h.center = Eigen::Vector3f(0.25f, -1.5f, 3.0f);
+  h.scale = 2.75f;
+  const Eigen::Matrix3d rotation =
+      (Eigen::AngleAxisd(0.7, Eigen::Vector3d(1, 2, -3).normalized())).toRotationMatrix();
+  h.geometry_rotation = quantiseRotation(rotation);
+  const std::array<int16_t, 9> basis = rotationBasis(h.geometry_rotation);
+  h.klt_mean.assign(3, 0.0f);
+  h.klt_basis.assign(basis.begin(), basis.end());
+  return h;
+}
+
+TEST(Container, Version2HoldsRotationsInACompactHeader) {
+  const std::vector<uint8_t> stream = someStream();
+  for (uint32_t surfels : {100u, 34834u, 1280000u}) {
+    const ContainerHeader h = geometryHeader(surfels);
+    const std::vector<uint8_t> file = writeContainer(h, stream.data(), stream.size());
+    const std::size_t count_bytes = surfels < 128 ? 1 : surfels < 16384 ? 2 : surfels < 2097152 ? 3 : 4;
+    ASSERT_EQ(containerHeaderSize(h), 44 + count_bytes) << surfels;  // 47 for the bunny, against 78 in 1.x
+    ASSERT_EQ(file.size(), containerHeaderSize(h) + stream.size());
+    EXPECT_EQ(file[4], 2);
+    EXPECT_EQ(file[5], 0);
+    Result<ContainerView> view = readContainer(file.data(), file.size());
+    ASSERT_TRUE(view.ok()) << view.status().toString();
+    const ContainerHeader& r = view->header;
+    EXPECT_EQ(view->header_size, containerHeaderSize(h));
+    EXPECT_EQ(r.major, 2);
+    EXPECT_EQ(r.surfel_count, surfels);
+    EXPECT_EQ(r.level, h.level);
+    EXPECT_EQ(r.flags, h.flags);
+    EXPECT_EQ(r.center, h.center);
+    EXPECT_EQ(r.scale, h.scale);
+    EXPECT_EQ(r.color_weight, 1.0f);
+    EXPECT_EQ(r.geometry_rotation, h.geometry_rotation);
+    EXPECT_EQ(r.klt_mean, h.klt_mean);
+    EXPECT_EQ(r.klt_basis, h.klt_basis);
+    EXPECT_EQ(std::memcmp(view->stream, stream.data(), stream.size()), 0);
+  }
+  // The stored basis is the rotation to the quantisation (2^-15 per quaternion part, 2^-14 per
+  // entry), a proper rotation.
+  const Eigen::Matrix3d rotation =
+      (Eigen::AngleAxisd(0.7, Eigen::Vector3d(1, 2, -3).normalized())).toRotationMatrix();
+  const Eigen::MatrixXd basis = geometryHeader(100).kltBasis();
+  EXPECT_LT((basis - rotation).cwiseAbs().maxCoeff(), 2e-4);
+  EXPECT_LT((basis.transpose() * basis - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff(), 3e-4);
+  EXPECT_NEAR(basis.determinant(), 1.0, 3e-4);
+  EXPECT_EQ(rotationBasis({0, 0, 0}), (std::array<int16_t, 9>{16384, 0, 0, 0, 16384, 0, 0, 0, 16384}));
+  EXPECT_EQ(quantiseRotation(Eigen::Matrix3d::Identity()), (std::array<int16_t, 3>{0, 0, 0}));
+  // q and −q are one rotation: the quaternion is stored with w ≥ 0.
+  const Eigen::Matrix3d half_turn = Eigen::AngleAxisd(3.0, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  EXPECT_GT(quantiseRotation(half_turn)[2], 0);
+}
+
+TEST(Container, Version2SplitColourKeepsTheColourMeanRotationAndStreamLengths) {
+  const std::vector<uint8_t> stream = someStream();
+  ContainerHeader h = geometryHeader(3000);
+  h.layout = kLayoutGeometry | kLayoutColor;
+  h.flags = kFlagSplitColor | kFlagLocalFrames;
+  h.color_rotation = quantiseRotation(Eigen::AngleAxisd(-0.4, Eigen::Vector3d::UnitY()).toRotationMatrix());
+  h.klt_mean = {0.0f, 0.0f, 0.0f, 0.4f, 0.5f, -0.6f};
+  h.klt_basis.assign(36, 0);
+  const std::array<int16_t, 9> g = rotationBasis(h.geometry_rotation), c = rotationBasis(h.color_rotation);
+  for (int r = 0; r < 3; ++r)
+    for (int k = 0; k < 3; ++k) {
+      h.klt_basis[std::size_t(r * 6 + k)] = g[std::size_t(r * 3 + k)];
+      h.klt_basis[std::size_t((r + 3) * 6 + k + 3)] = c[std::size_t(r * 3 + k)];
+    }
+  h.color_share = 40000;
+  h.color_level = 8;
+  h.geometry_stream_bytes = 250;
+  h.color_stream_bytes = 123456;
+  const std::vector<uint8_t> file = writeContainer(h, stream.data(), stream.size());
+  EXPECT_EQ(containerHeaderSize(h), 75u);  // against 155 in 1.2
+  ASSERT_EQ(file.size(), 75u + stream.size());
+  Result<ContainerView> view = readContainer(file.data(), file.size());
+  ASSERT_TRUE(view.ok()) << view.status().toString();
+  const ContainerHeader& r = view->header;
+  EXPECT_EQ(r.flags, h.flags);
+  EXPECT_EQ(r.channels(), 6);
+  EXPECT_EQ(r.klt_mean, h.klt_mean);
+  EXPECT_EQ(r.klt_basis, h.klt_basis);
+  EXPECT_EQ(r.color_rotation, h.color_rotation);
+  EXPECT_EQ(r.color_share, 40000);
+  EXPECT_EQ(r.color_level, 8);
+  EXPECT_EQ(r.geometry_stream_bytes, 250u);
+  EXPECT_EQ(r.color_stream_bytes, 123456u);
+  // The joint x, y, z, r, g, b basis is not a rotation per three channels: written as 1.x.
+  const std::vector<uint8_t> joint = writeContainer(sixChannelHeader(), stream.data(), stream.size());
+  EXPECT_EQ(joint[4], 1);
+}
+
+TEST(Container, Version2PrefixesAndFlippedBitsAreCleanErrors) {
+  const std::vector<uint8_t> stream = someStream();
+  const ContainerHeader h = geometryHeader(34834);
+  const std::vector<uint8_t> file = writeContainer(h, stream.data(), stream.size());
+  const std::size_t header_size = containerHeaderSize(h);
+  for (std::size_t cut = 1; cut < file.size(); ++cut) {
+    std::vector<uint8_t> prefix(file.begin(), file.begin() + std::ptrdiff_t(cut));  // exact size: ASan sees over-reads
+    Result<ContainerView> view = readContainer(prefix.data(), prefix.size(), "cut.sfw");
+    if (cut < header_size) {
+      ASSERT_FALSE(view.ok()) << cut;
+      EXPECT_EQ(view.status().code(), ErrorCode::kTruncated) << cut;
+    } else {
+      ASSERT_TRUE(view.ok()) << cut << " " << view.status().toString();
+      EXPECT_EQ(view->stream_available, cut - header_size);
+    }
+  }
+  for (std::size_t byte = 0; byte < header_size; ++byte)
+    for (int bit = 0; bit < 8; ++bit) {
+      std::vector<uint8_t> bad = file;
+      bad[byte] ^= uint8_t(1u << bit);
+      Result<ContainerView> view = readContainer(bad.data(), bad.size());
+      ASSERT_FALSE(view.ok() && !view->truncated) << byte << ":" << bit;
+    }
+  // A surfel count whose LEB128 runs into the tail is refused, checksums valid.
+  std::vector<uint8_t> runaway(file.begin(), file.begin() + std::ptrdiff_t(header_size - 4));
+  for (std::size_t k = 10; k < runaway.size(); ++k) runaway[k] = 0xFF;
+  const uint32_t crc = crc32(runaway.data(), runaway.size());
+  for (int k = 0; k < 4; ++k) runaway.push_back(uint8_t(crc >> (8 * k)));
+  Result<ContainerView> refused = readContainer(runaway.data(), runaway.size());
+  ASSERT_FALSE(refused.ok());
+  EXPECT_EQ(refused.status().code(), ErrorCode::kCorruptStream);
+  EXPECT_NE(refused.status().message().find("malformed surfel count"), std::string::npos) << refused.status().message();
+}
+
 TEST(Container, EveryPrefixIsACleanErrorInsideTheHeaderAndATruncatedViewAfter) {
   const std::vector<uint8_t> stream = someStream();
   const std::vector<uint8_t> file = writeContainer(sixChannelHeader(), stream.data(), stream.size());
@@ -113,6 +246,7 @@ TEST(Container, FlippedBitsAreCaughtByTheChecksums) {
 TEST(Container, SplitColourFilesAreVersion1_2AndKeepTheirStreamLengths) {
   const std::vector<uint8_t> stream = someStream();
   ContainerHeader h = sixChannelHeader();
+  h.major = 1;  // as read from a version-1 file: written as 1.x
   h.flags = kFlagSplitColor | kFlagLocalFrames;
   h.color_share = 40000;
   h.color_level = 8;
@@ -231,11 +365,11 @@ TEST(Container, ANewerMajorVersionIsRefusedAndANewerMinorIsRead) {
   const std::vector<uint8_t> stream = someStream();
   std::vector<uint8_t> file = writeContainer(sixChannelHeader(), stream.data(), stream.size());
   std::vector<uint8_t> major = file;
-  major[4] = 2;
+  major[4] = 3;
   Result<ContainerView> refused = readContainer(major.data(), major.size(), "new.sfw");
   ASSERT_FALSE(refused.ok());
   EXPECT_EQ(refused.status().code(), ErrorCode::kNewerVersion);
-  EXPECT_NE(refused.status().message().find("version 2.1"), std::string::npos) << refused.status().message();
+  EXPECT_NE(refused.status().message().find("version 3.1"), std::string::npos) << refused.status().message();
 
   // Version 1.2 with 8 extra header bytes before the checksums: the known fields still read.
   const std::size_t h = containerHeaderSize(6);

@@ -222,7 +222,7 @@ def test_the_refinement_hint_is_reported_and_can_be_refused(blob):
     assert plain_decode["level"] == plain_report["level"]
     _, decode = surfelwave.decompress(hinted)
     assert decode["level"] == report["level"] + (1 if report["refine"] else 0)
-    assert (hinted[15] & 128 != 0) == report["refine"]
+    assert (hinted[9] & 128 != 0) == report["refine"]  # version 2.0: the flags are byte 9 (docs/FORMAT.md)
 
 
 def test_damaged_streams_raise_error_with_the_right_code(cli_stream):
@@ -236,7 +236,7 @@ def test_damaged_streams_raise_error_with_the_right_code(cli_stream):
         surfelwave.decompress(bytes(flipped))
     assert (e.value.code, e.value.code_name) == (500, "corrupt_stream")
     newer = bytearray(data)
-    newer[4] = 2  # the format's major version (docs/FORMAT.md)
+    newer[4] = 3  # the format's major version (docs/FORMAT.md)
     with pytest.raises(surfelwave.Error) as e:
         surfelwave.decompress(bytes(newer))
     assert (e.value.code, e.value.code_name) == (501, "newer_version")
