@@ -159,12 +159,13 @@ def main():
                              top_outliers=top_c.get('outlier_vertices', 0))
                 try:
                     d = json.loads(run([sw, 'decompress', top_sfw, dec, '--max-bytes', str(c['bytes']), '--json']))
-                except RuntimeError as err:  # a prefix without the header and the hole mask
+                    e = error(sw, ref, dec)
+                except RuntimeError as err:  # a prefix without the header and the hole mask, or one point
                     reason = str(err).splitlines()[-1].split(': ')[-1]
                     prefixes.append(dict(entry, failed=reason))
-                    print(f'  prefix of {top} bpp at {c["bytes"]:6} B: does not decode: {reason}', file=sys.stderr)
+                    print(f'  prefix of {top} bpp at {c["bytes"]:6} B: does not decode or measure: {reason}',
+                          file=sys.stderr)
                     continue
-                e = error(sw, ref, dec)
                 rows.append(dict(model=name, codec='surfelwave-prefix', setting=rate, surfels=n, bytes=c['bytes'],
                                  bpp=8 * c['bytes'] / n, e_rms_dbb=e['e_rms_dbb'], d1_psnr=e['d1_psnr'],
                                  d2_psnr=e['d2_psnr'], hausdorff_dbb=e['hausdorff_dbb'], encode_ms='',

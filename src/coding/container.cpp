@@ -72,6 +72,21 @@ std::size_t compactHeaderSize(uint32_t surfel_count, bool split) {
          kTailBytes;
 }
 
+// The split-colour fields both versions share: share, colour level, the two stream lengths.
+void putSplitFields(std::vector<uint8_t>& out, const ContainerHeader& header) {
+  appendU16(out, header.color_share);
+  out.push_back(header.color_level);
+  appendU32(out, header.geometry_stream_bytes);
+  appendU32(out, header.color_stream_bytes);
+}
+
+// The tail: stream size, stream checksum and the checksum of everything before it.
+void putTail(std::vector<uint8_t>& out, const ContainerHeader& header) {
+  appendU32(out, header.stream_size);
+  appendU32(out, header.stream_crc);
+  appendU32(out, crc32(out.data(), out.size()));
+}
+
 void putRotation(std::vector<uint8_t>& out, const std::array<int16_t, 3>& q) {
   for (int16_t v : q) appendU16(out, uint16_t(v));
 }
@@ -94,14 +109,9 @@ std::vector<uint8_t> compactHeader(const ContainerHeader& header) {
   if (split) {
     for (int k = 3; k < 6; ++k) putF32(out, header.klt_mean[std::size_t(k)]);
     putRotation(out, header.color_rotation);
-    appendU16(out, header.color_share);
-    out.push_back(header.color_level);
-    appendU32(out, header.geometry_stream_bytes);
-    appendU32(out, header.color_stream_bytes);
+    putSplitFields(out, header);
   }
-  appendU32(out, header.stream_size);
-  appendU32(out, header.stream_crc);
-  appendU32(out, crc32(out.data(), out.size()));
+  putTail(out, header);
   assert(out.size() == header_size);
   return out;
 }
@@ -288,15 +298,8 @@ std::vector<uint8_t> writeContainer(ContainerHeader header, const uint8_t* strea
   putF32(out, header.color_weight);
   for (float m : header.klt_mean) putF32(out, m);
   for (int16_t b : header.klt_basis) appendU16(out, uint16_t(b));
-  if (split) {
-    appendU16(out, header.color_share);
-    out.push_back(header.color_level);
-    appendU32(out, header.geometry_stream_bytes);
-    appendU32(out, header.color_stream_bytes);
-  }
-  appendU32(out, header.stream_size);
-  appendU32(out, header.stream_crc);
-  appendU32(out, crc32(out.data(), out.size()));
+  if (split) putSplitFields(out, header);
+  putTail(out, header);
   assert(out.size() == header_size);
   out.insert(out.end(), stream, stream + stream_size);
   return out;
