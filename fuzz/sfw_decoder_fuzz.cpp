@@ -1,7 +1,8 @@
 // libFuzzer target: the whole decoder (container, zerotree, inverse transforms, resurfel) on
 // arbitrary bytes must return a Status or a surface, never crash, hang or read outside the input.
 // Even first byte: the rest is taken as a coefficient stream and wrapped in a valid header (level
-// layout and the hole-mask flag from the second byte), so that the fuzzer reaches past the checksums.
+// layout, the hole-mask flag and the header version from the second byte), so that the fuzzer reaches
+// past the checksums.
 #include <cstddef>
 #include <cstdint>
 #include <cstdlib>
@@ -19,6 +20,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, std::size_t size) {
     header.layout = (data[1] & 0x10u) ? (surfelwave::kLayoutGeometry | surfelwave::kLayoutColor)
                                       : surfelwave::kLayoutGeometry;
     if (data[1] & 0x20u) header.flags = surfelwave::kFlagTrimMask;
+    if (data[1] & 0x40u) header.major = 1;  // geometry alone in a version-1 header too (else 2.0)
     const int c = header.channels();
     header.klt_mean.assign(std::size_t(c), 0.0f);
     header.klt_basis.assign(std::size_t(c * c), 0);
