@@ -23,8 +23,8 @@ enum class DetailFrames { kAuto, kLocal, kXyz };
 // What the level search (and the refinement hint) minimises over the decoded surface: kBalanced
 // 2 ln E_RMS + ln D2 MSE, the geometric mean of the paper's measure and pc_error's; kD2 2 ln D2 MSE
 // (for users who measure with pc_error: D2 rewards fewer, more accurate points, so it takes
-// coarser grids, and its search goes on below J − 2 while the coarser level wins; no MLS error is
-// computed); kErms 4 ln E_RMS (the paper's measure alone). Each counts a dB of what it measures
+// coarser grids, and its search codes every level from J down to 1; no MLS error is computed);
+// kErms 4 ln E_RMS (the paper's measure alone). Each counts a dB of what it measures
 // the same, so kLevelSearchStep keeps its meaning.
 enum class Optimize { kBalanced, kD2, kErms };
 
