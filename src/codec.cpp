@@ -65,6 +65,14 @@ std::size_t headerBytes(std::size_t surfels, bool color, bool split) {
   return containerHeaderSize(h);
 }
 
+// The error of a budget of `limit` bytes that does not hold a header of `header_bytes` and the
+// streams' first bytes.
+std::string budgetTooSmall(std::size_t limit, std::size_t header_bytes, bool split) {
+  return "compress: a budget of " + std::to_string(limit) + " bytes does not hold the " + std::to_string(header_bytes) +
+         "-byte header and the streams' first bytes" +
+         (split ? " (colour in a stream of its own; --no-color codes the geometry alone in fewer)" : "");
+}
+
 // The KLT as the file stores it: the basis rounded to multiples of 2^-14, the mean to float. The
 // encoder applies exactly the stored matrix, the decoder its inverse.
 // In a version-2.0 file (a basis of three channels) the basis is instead the rotation of its
@@ -691,9 +699,7 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
 
   clock.begin("code", 0.9);
   if (limit > 0 && limit <= r.header_bytes + maskBytes() + 2 * kZerotreeHeaderBytes)
-    return Status(ErrorCode::kInvalidArgument, "compress: a budget of " + std::to_string(limit) +
-                                                   " bytes does not hold the " + std::to_string(r.header_bytes) +
-                                                   "-byte header and the streams' first bytes");
+    return Status(ErrorCode::kInvalidArgument, budgetTooSmall(limit, r.header_bytes, split));
   if (!front_blocks.empty()) header.flags |= kFlagTrimMask;
   if (r.snap_mask_bytes > 0) header.flags |= kFlagSnapMask;
   const CoefficientTree tree = buildCoefficientTree(*grid);
@@ -1128,7 +1134,15 @@ Result<LevelChoice> chooseLevel(Prepared& prepared, const CompressOptions& optio
     }
     return Status();
   };
-  if (Status s = trial(base); !s.ok()) return s;
+  if (Status s = trial(base); !s.ok()) {
+    // The trial's budget is the geometry's share of the user's: the error names the user's.
+    if (!split || s.code() != ErrorCode::kInvalidArgument) return s;
+    return Status(ErrorCode::kInvalidArgument,
+                  "compress: a budget of " + std::to_string(limit) +
+                      " bytes is too small for geometry and colour in streams of their own: the geometry's share (" +
+                      std::to_string(geometry.bytes) + " bytes, with a geometry-only header) does not hold its header, "
+                      "masks and first bytes; --no-color codes the geometry alone");
+  }
   // The area warp against the map as it is, on the J grid; the rest of the search keeps the winner.
   if (!prepared.unwarped.empty()) {
     if (Status s = tryOtherMap(base); !s.ok()) return s;
@@ -1248,6 +1262,11 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
   if (!metrics.ok()) return metrics.status();
   prepared.metrics = std::move(*metrics);
   const std::size_t limit = byteLimit(options, n);
+  // Checked here, against the user's budget: the level search codes trials in budgets of its own.
+  const bool split = splitColour(options, prepared.work);
+  const std::size_t header_bytes = headerBytes(n, options.color && prepared.work.hasColors(), split);
+  if (limit > 0 && limit <= header_bytes + 2 * kZerotreeHeaderBytes)
+    return Status(ErrorCode::kInvalidArgument, budgetTooSmall(limit, header_bytes, split));
   int level = gridLevelFor(n, options.level_offset.value_or(0));
   const bool level_search = !options.level_offset && limit > 0 && !(options.max_error > 0.0) && n <= kMaxSearchSurfels &&
                             Icosphere::vertexCount(level) <= kMaxTrialVertices;

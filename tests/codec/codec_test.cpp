@@ -928,12 +928,32 @@ TEST(Codec, TheAutomaticFramesAreTheOnesWhoseFileAndQuarterPrefixScoreLower) {
 }
 
 TEST(Codec, RefusesTooSmallABudgetAndTooFewSurfels) {
-  CompressOptions options;
-  options.bytes = 80;  // the headers (75 bytes with split colour) and the streams' first bytes need more
-  Result<std::vector<uint8_t>> file = compress(blob(), options);
-  ASSERT_FALSE(file.ok());
-  EXPECT_EQ(file.status().code(), ErrorCode::kInvalidArgument);
-  EXPECT_NE(file.status().message().find("does not hold"), std::string::npos) << file.status().message();
+  // 80 bytes: the 75-byte header with split colour and the streams' first bytes need more. 90:
+  // those fit, but the level search's geometry trial gets too small a share. Either error names
+  // the user's budget, not the trial's.
+  for (std::size_t bytes : {80, 90}) {
+    CompressOptions options;
+    options.bytes = bytes;
+    Result<std::vector<uint8_t>> file = compress(blob(), options);
+    ASSERT_FALSE(file.ok()) << bytes;
+    EXPECT_EQ(file.status().code(), ErrorCode::kInvalidArgument);
+    const std::string& message = file.status().message();
+    EXPECT_NE(message.find("a budget of " + std::to_string(bytes) + " bytes"), std::string::npos) << message;
+    EXPECT_NE(message.find(bytes == 80 ? "does not hold the 75-byte header" : "the geometry's share"), std::string::npos)
+        << message;
+    EXPECT_NE(message.find("--no-color"), std::string::npos) << message;
+    options.color = false;  // as the message advises
+    Result<std::vector<uint8_t>> geometry = compress(blob(), options);
+    ASSERT_TRUE(geometry.ok()) << geometry.status().message();
+    EXPECT_LE(geometry->size(), bytes);
+  }
+  CompressOptions tiny;
+  tiny.bytes = 40;
+  tiny.color = false;
+  const Status too_small = compress(blob(), tiny).status();
+  EXPECT_EQ(too_small.code(), ErrorCode::kInvalidArgument);
+  EXPECT_NE(too_small.message().find("a budget of 40 bytes does not hold the 46-byte header"), std::string::npos)
+      << too_small.message();
   SurfelSet few;
   few.position.resize(5, Eigen::Vector3d::Zero());
   EXPECT_EQ(compress(few).status().code(), ErrorCode::kInvalidArgument);
