@@ -789,13 +789,8 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
     full.layout = kLayoutGeometry | kLayoutColor;
     full.flags |= kFlagSplitColor;
     full.klt_mean.insert(full.klt_mean.end(), color_header.klt_mean.begin(), color_header.klt_mean.end());
-    full.klt_basis.assign(36, 0);
-    for (int row = 0; row < 3; ++row)
-      for (int col = 0; col < 3; ++col) {
-        full.klt_basis[std::size_t(row * 6 + col)] = header.klt_basis[std::size_t(row * 3 + col)];
-        full.klt_basis[std::size_t((row + 3) * 6 + col + 3)] = color_header.klt_basis[std::size_t(row * 3 + col)];
-      }
     full.color_rotation = color_header.geometry_rotation;
+    full.klt_basis = compactBasis(header.geometry_rotation, true, full.color_rotation);
     full.color_share = share;
     full.color_level = uint8_t(color_level);
     r.color_level = color_level;

@@ -191,18 +191,9 @@ Result<ContainerView> readCompact(const uint8_t* data, std::size_t size, const s
   h.color_weight = 1.0f;
   for (int16_t& v : h.geometry_rotation) v = int16_t(in.u16());
   h.klt_mean.assign(std::size_t(h.channels()), 0.0f);
-  h.klt_basis.assign(std::size_t(h.channels() * h.channels()), 0);
-  auto placeBlock = [&](int first, const std::array<int16_t, 3>& rotation) {
-    const std::array<int16_t, 9> block = rotationBasis(rotation);
-    const int c = h.channels();
-    for (int r = 0; r < 3; ++r)
-      for (int k = 0; k < 3; ++k) h.klt_basis[std::size_t((first + r) * c + first + k)] = block[std::size_t(r * 3 + k)];
-  };
-  placeBlock(0, h.geometry_rotation);
   if (split) {
     for (int k = 3; k < 6; ++k) h.klt_mean[std::size_t(k)] = in.f32();
     for (int16_t& v : h.color_rotation) v = int16_t(in.u16());
-    placeBlock(3, h.color_rotation);
     h.color_share = in.u16();
     h.color_level = in.u8();
     if (h.color_level < h.level || h.color_level > kMaxLevel)
@@ -212,6 +203,7 @@ Result<ContainerView> readCompact(const uint8_t* data, std::size_t size, const s
     h.geometry_stream_bytes = in.u32();
     h.color_stream_bytes = in.u32();
   }
+  h.klt_basis = compactBasis(h.geometry_rotation, split, h.color_rotation);
   if (!h.center.allFinite() || !std::isfinite(h.scale) || !(h.scale > 0))
     return corrupt(name, at, "non-finite or non-positive placement");
   for (float m : h.klt_mean)
@@ -241,6 +233,20 @@ std::array<int16_t, 9> rotationBasis(const std::array<int16_t, 3>& rotation) {
   std::array<int16_t, 9> out{};
   for (int k = 0; k < 9; ++k) out[std::size_t(k)] = int16_t(std::clamp(std::lround(r[k] * 16384.0), -32767L, 32767L));
   return out;
+}
+
+std::vector<int16_t> compactBasis(const std::array<int16_t, 3>& geometry_rotation, bool split,
+                                  const std::array<int16_t, 3>& color_rotation) {
+  const int c = split ? 6 : 3;
+  std::vector<int16_t> basis(std::size_t(c * c), 0);
+  auto placeBlock = [&](int first, const std::array<int16_t, 3>& rotation) {
+    const std::array<int16_t, 9> block = rotationBasis(rotation);
+    for (int r = 0; r < 3; ++r)
+      for (int k = 0; k < 3; ++k) basis[std::size_t((first + r) * c + first + k)] = block[std::size_t(r * 3 + k)];
+  };
+  placeBlock(0, geometry_rotation);
+  if (split) placeBlock(3, color_rotation);
+  return basis;
 }
 
 Eigen::MatrixXd ContainerHeader::kltBasis() const {

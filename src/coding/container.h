@@ -88,6 +88,10 @@ std::size_t containerHeaderSize(const ContainerHeader& header);
 // quantised quaternion stands for, row-major in multiples of 2^-14: what encoder and decoder apply.
 std::array<int16_t, 3> quantiseRotation(const Eigen::Matrix3d& basis);
 std::array<int16_t, 9> rotationBasis(const std::array<int16_t, 3>& rotation);
+// The basis of a version-2.0 header: the geometry's rotation (3 × 3), or with split colour the
+// 6 × 6 block diagonal of the geometry's and the colour's.
+std::vector<int16_t> compactBasis(const std::array<int16_t, 3>& geometry_rotation, bool split,
+                                  const std::array<int16_t, 3>& color_rotation);
 
 // header (with stream_size and stream_crc filled in from `stream`) followed by the stream.
 std::vector<uint8_t> writeContainer(ContainerHeader header, const uint8_t* stream, std::size_t stream_size);
