@@ -50,73 +50,56 @@ Result<DecodedSurface> decodeFile(const std::string& name, std::size_t size, Dec
   return decompress(reinterpret_cast<const uint8_t*>(bytes->data()), bytes->size(), {}, report);
 }
 
-TEST(GoldenStream, Version1DecodesToTheFrozenSurface) {
+// What one frozen file decodes to. −1: not checked.
+struct Golden {
+  const char* name;  // also the gtest name
+  const char* file;
+  std::size_t bytes;
+  int coded_level, level;
+  std::size_t grid_vertices;  // decoded surfels plus trimmed ones
+  bool color;
+  long geometry_stream_bytes, color_stream_bytes, snapped_vertices, trimmed_vertices;  // −2: some (> 0)
+  uint64_t hash;
+};
+
+const Golden kGolden[] = {
+    {"Version1", "golden-v1.0-ellipsoid-color-400.sfw", 400, 4, 4, 2562, true, -1, -1, -1, 0, 0xab8edfc3079588bdull},
+    {"Version1_1WithHoleMaskAndLocalFrames", "golden-v1.1-open-blob-color-600.sfw", 600, 4, 4, 2562, true, -1, -1, -1,
+     -2, 0x91e4771abcd6941bull},
+    {"Version1_2WithSplitColour", "golden-v1.2-blob-split-color-900.sfw", 900, 5, 5, 10242, true, 300, 445, -1, 0,
+     0xf70675743605da9eull},
+    {"Version1_6WithHoleAndSnapMasks", "golden-v1.6-open-blob-snap-3000.sfw", 3000, 4, 5, 10242, true, -1, -1, 589, 233,
+     0x402261a57840464dull},
+    {"Version2_0Geometry", "golden-v2.0-blob-geometry-400.sfw", 400, 4, 4, 2562, false, -1, -1, -1, 0,
+     0x6d747e565e9d8c48ull},
+    {"Version2_0WithSplitColour", "golden-v2.0-blob-split-color-900.sfw", 900, 5, 5, 10242, true, 332, 493, -1, 0,
+     0xe6873c20d0d1400aull},
+};
+
+class GoldenStream : public testing::TestWithParam<Golden> {};
+
+TEST_P(GoldenStream, DecodesToTheFrozenSurface) {
+  const Golden& g = GetParam();
   DecompressReport report;
-  Result<DecodedSurface> out = decodeFile("golden-v1.0-ellipsoid-color-400.sfw", 400, &report);
+  Result<DecodedSurface> out = decodeFile(g.file, g.bytes, &report);
   ASSERT_TRUE(out.ok()) << out.status().toString();
-  EXPECT_EQ(report.coded_level, 4);
-  EXPECT_EQ(out->surfels.size(), 2562u);
-  ASSERT_TRUE(out->surfels.hasColors());
-  EXPECT_EQ(surfaceHash(&*out), 0xab8edfc3079588bdull);
+  EXPECT_EQ(report.coded_level, g.coded_level);
+  EXPECT_EQ(report.level, g.level);
+  EXPECT_EQ(out->surfels.size() + report.trimmed_vertices, g.grid_vertices);
+  EXPECT_EQ(out->surfels.hasColors(), g.color);
+  auto expect = [](long want, std::size_t got, const char* what) {
+    if (want == -2) EXPECT_GT(got, 0u) << what;
+    else if (want >= 0) EXPECT_EQ(got, std::size_t(want)) << what;
+  };
+  expect(g.geometry_stream_bytes, report.geometry_stream_bytes, "geometry stream bytes");
+  expect(g.color_stream_bytes, report.color_stream_bytes, "colour stream bytes");
+  expect(g.snapped_vertices, report.snapped_vertices, "snapped vertices");
+  expect(g.trimmed_vertices, report.trimmed_vertices, "trimmed vertices");
+  EXPECT_EQ(surfaceHash(&*out), g.hash);
 }
 
-TEST(GoldenStream, Version1_1WithHoleMaskAndLocalFramesDecodesToTheFrozenSurface) {
-  DecompressReport report;
-  Result<DecodedSurface> out = decodeFile("golden-v1.1-open-blob-color-600.sfw", 600, &report);
-  ASSERT_TRUE(out.ok()) << out.status().toString();
-  EXPECT_EQ(report.coded_level, 4);
-  EXPECT_GT(report.trimmed_vertices, 0u);
-  EXPECT_EQ(out->surfels.size() + report.trimmed_vertices, 2562u);
-  ASSERT_TRUE(out->surfels.hasColors());
-  EXPECT_EQ(surfaceHash(&*out), 0x91e4771abcd6941bull);
-}
-
-TEST(GoldenStream, Version1_2WithSplitColourDecodesToTheFrozenSurface) {
-  DecompressReport report;
-  Result<DecodedSurface> out = decodeFile("golden-v1.2-blob-split-color-900.sfw", 900, &report);
-  ASSERT_TRUE(out.ok()) << out.status().toString();
-  EXPECT_EQ(report.coded_level, 5);
-  EXPECT_EQ(report.geometry_stream_bytes, 300u);
-  EXPECT_EQ(report.color_stream_bytes, 445u);
-  EXPECT_EQ(out->surfels.size(), 10242u);
-  ASSERT_TRUE(out->surfels.hasColors());
-  EXPECT_EQ(surfaceHash(&*out), 0xf70675743605da9eull);
-}
-
-TEST(GoldenStream, Version1_6WithHoleAndSnapMasksDecodesToTheFrozenSurface) {
-  DecompressReport report;
-  Result<DecodedSurface> out = decodeFile("golden-v1.6-open-blob-snap-3000.sfw", 3000, &report);
-  ASSERT_TRUE(out.ok()) << out.status().toString();
-  EXPECT_EQ(report.coded_level, 4);
-  EXPECT_EQ(report.level, 5);
-  EXPECT_EQ(report.snapped_vertices, 589u);
-  EXPECT_EQ(report.trimmed_vertices, 233u);
-  EXPECT_EQ(out->surfels.size() + report.trimmed_vertices, 10242u);
-  ASSERT_TRUE(out->surfels.hasColors());
-  EXPECT_EQ(surfaceHash(&*out), 0x402261a57840464dull);
-}
-
-TEST(GoldenStream, Version2_0GeometryDecodesToTheFrozenSurface) {
-  DecompressReport report;
-  Result<DecodedSurface> out = decodeFile("golden-v2.0-blob-geometry-400.sfw", 400, &report);
-  ASSERT_TRUE(out.ok()) << out.status().toString();
-  EXPECT_EQ(report.coded_level, 4);
-  EXPECT_EQ(out->surfels.size(), 2562u);
-  EXPECT_FALSE(out->surfels.hasColors());
-  EXPECT_EQ(surfaceHash(&*out), 0x6d747e565e9d8c48ull);
-}
-
-TEST(GoldenStream, Version2_0WithSplitColourDecodesToTheFrozenSurface) {
-  DecompressReport report;
-  Result<DecodedSurface> out = decodeFile("golden-v2.0-blob-split-color-900.sfw", 900, &report);
-  ASSERT_TRUE(out.ok()) << out.status().toString();
-  EXPECT_EQ(report.coded_level, 5);
-  EXPECT_EQ(report.geometry_stream_bytes, 332u);
-  EXPECT_EQ(report.color_stream_bytes, 493u);
-  EXPECT_EQ(out->surfels.size(), 10242u);
-  ASSERT_TRUE(out->surfels.hasColors());
-  EXPECT_EQ(surfaceHash(&*out), 0xe6873c20d0d1400aull);
-}
+INSTANTIATE_TEST_SUITE_P(Frozen, GoldenStream, testing::ValuesIn(kGolden),
+                         [](const testing::TestParamInfo<Golden>& info) { return std::string(info.param.name); });
 
 }  // namespace
 }  // namespace surfelwave
