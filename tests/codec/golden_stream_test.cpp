@@ -76,6 +76,8 @@ const Golden kGolden[] = {
      0xe6873c20d0d1400aull},
 };
 
+void PrintTo(const Golden& golden, std::ostream* out) { *out << golden.file; }
+
 class GoldenStream : public testing::TestWithParam<Golden> {};
 
 TEST_P(GoldenStream, DecodesToTheFrozenSurface) {
