@@ -1074,8 +1074,18 @@ struct LevelChoice {
   int level = 0;
   std::vector<uint8_t> file;  // empty: code the file at `level`
   CompressReport report;
-  double score = 0.0;         // of the level's trial file (surfaceScore)
+  double score = 0.0;         // of the level's trial file (surfaceScore), decoded at `level`
+  // The best of the levels below J decoded one level finer, as the refinement hint would put them
+  // out, by the same key (level 0: none scored). The winner above gets its hint afterwards.
+  struct Refined {
+    int level = 0;
+    std::vector<uint8_t> file;
+    CompressReport report;
+    double score = 0.0;
+  } refined;
 };
+Result<double> refinedScore(Prepared& prepared, const std::vector<uint8_t>& file, int level, Optimize optimize);
+Status setRefineFlag(std::vector<uint8_t>& file, CompressReport& r);
 Result<LevelChoice> chooseLevel(Prepared& prepared, const CompressOptions& options, std::size_t limit,
                                 CompressReport& r) {
   const SurfelSet& work = prepared.work;
@@ -1093,6 +1103,7 @@ Result<LevelChoice> chooseLevel(Prepared& prepared, const CompressOptions& optio
   const int base = gridLevelFor(n, 0);
   LevelChoice best;
   double best_key = std::numeric_limits<double>::infinity();  // score + kLevelSearchStep · level
+  double refined_key = best_key;                                // of best.refined
   // Scores `level` and keeps it if it is the best so far. A level other than the base that
   // cannot be coded is skipped; the base level's failure is the caller's.
   auto trial = [&](int level) -> Status {
@@ -1106,6 +1117,19 @@ Result<LevelChoice> chooseLevel(Prepared& prepared, const CompressOptions& optio
     if (!decoded.ok()) return decoded.status();
     Result<double> score = surfaceScore(prepared, decoded->surfels, options.optimize);
     if (!score.ok()) return score.status();
+    // Below J the file is also scored as the refinement hint would decode it (one level finer, at
+    // most J's vertices), so that what the files will put out is compared: scoring by E_RMS alone,
+    // the bunny's level-4 file at 0.25 bpp lost to level 5 (1.09e-2) and refined beats it
+    // (8.56e-3). Kept apart from the search's best, which decides whether J + 1 is tried and
+    // whose own hint is scored after the search (J's refined decode is the dearest).
+    if (!split && options.refine_hint && report.channels == 3 && level < base) {
+      Result<double> refined = refinedScore(prepared, *file, level, options.optimize);
+      if (!refined.ok()) return refined.status();
+      if (*refined + kLevelSearchStep * level < refined_key) {
+        refined_key = *refined + kLevelSearchStep * level;
+        best.refined = {level, *file, report, *refined};
+      }
+    }
     const double key = *score + kLevelSearchStep * level;
     if (key < best_key) {
       best_key = key;
@@ -1163,18 +1187,20 @@ Result<LevelChoice> chooseLevel(Prepared& prepared, const CompressOptions& optio
   return best;
 }
 
-// The refinement hint (CompressOptions::refine_hint): decodes the geometry-only `file` of level
-// `level` (level-search score `coded_score`) one level finer and, where that surface scores lower,
-// sets the header's kFlagRefine. The masks and coefficients are unchanged.
-Status chooseRefinement(Prepared& prepared, int level, double coded_score, Optimize optimize,
-                        std::vector<uint8_t>& file, CompressReport& r) {
+// The refinement hint (CompressOptions::refine_hint): the geometry-only file of a level decoded
+// one level finer, which the flag kFlagRefine asks the decoder for; set where that scores lower.
+// The masks and coefficients are unchanged.
+// The score of the geometry-only `file` of level `level` decoded one level finer.
+Result<double> refinedScore(Prepared& prepared, const std::vector<uint8_t>& file, int level, Optimize optimize) {
   DecompressOptions finer;
   finer.level = level + 1;
   Result<DecodedSurface> refined = decompress(file.data(), file.size(), finer);
   if (!refined.ok()) return refined.status();
-  Result<double> score = surfaceScore(prepared, refined->surfels, optimize);
-  if (!score.ok()) return score.status();
-  if (!(*score < coded_score)) return Status();
+  return surfaceScore(prepared, refined->surfels, optimize);
+}
+
+// Sets the header's kFlagRefine (the header rewritten, the stream unchanged).
+Status setRefineFlag(std::vector<uint8_t>& file, CompressReport& r) {
   Result<ContainerView> view = readContainer(file.data(), file.size());
   if (!view.ok()) return view.status();
   ContainerHeader header = view->header;
@@ -1279,12 +1305,28 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
       r.stages = std::move(stages);
       r.level_trials = trials;
       std::vector<uint8_t> file = std::move(choice->file);
+      double key = choice->score + kLevelSearchStep * level;
       if (options.refine_hint && r.channels == 3 && level < kMaxLevel &&
           Icosphere::vertexCount(level + 1) <= kMaxTrialVertices) {
         StageClock refine_clock(r.stages, options.progress);
         refine_clock.begin("refine hint", 0.98);
-        if (Status s = chooseRefinement(prepared, level, choice->score, options.optimize, file, r); !s.ok()) return s;
+        Result<double> refined = refinedScore(prepared, file, level, options.optimize);
+        if (!refined.ok()) return refined.status();
+        if (*refined < choice->score) {
+          if (Status s = setRefineFlag(file, r); !s.ok()) return s;
+          key = *refined + kLevelSearchStep * level;
+        }
         refine_clock.finish();
+      }
+      LevelChoice::Refined& alternative = choice->refined;
+      if (alternative.level > 0 && alternative.score + kLevelSearchStep * alternative.level < key) {
+        std::vector<StageTime> kept_stages = std::move(r.stages);
+        r = std::move(alternative.report);
+        r.stages = std::move(kept_stages);
+        r.level_trials = trials;
+        level = alternative.level;
+        file = std::move(alternative.file);
+        if (Status s = setRefineFlag(file, r); !s.ok()) return s;
       }
       if (options.progress) options.progress("done", 1.0);
       return file;

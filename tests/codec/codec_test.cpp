@@ -579,6 +579,7 @@ TEST(Codec, TheAutomaticLevelKeepsTheBestOfItsCandidates) {
     options.bytes = bytes;
     options.color = false;
     options.area_warp = 0.0;  // the warp's own trial: AutomaticLevelWeighsTheAreaWarpOnTheBaseGrid
+    options.refine_hint = false;  // the refined candidates: TheLevelSearchComparesTheRefinedOutputsOfCoarserLevels
     CompressReport report;
     Result<std::vector<uint8_t>> automatic = compress(blob(), options, &report);
     ASSERT_TRUE(automatic.ok()) << automatic.status().toString();
@@ -645,6 +646,70 @@ TEST(Codec, OptimizingOneMeasureKeepsTheBestCandidateForIt) {
       if (d2 && bytes == 100) EXPECT_LT(report.level, 3);
     }
   }
+}
+
+// With the refinement hint on, the level search also scores each level below J as the hint would
+// put it out (one level finer), and keeps the lower key of two candidates: its best file by the
+// coded outputs, with the hint where that scores lower (as before), and the best refined file below J.
+TEST(Codec, TheLevelSearchComparesTheRefinedOutputsOfCoarserLevels) {
+  int refined_wins = 0;
+  for (std::size_t bytes : {200, 1200}) {
+    for (Optimize optimize : {Optimize::kBalanced, Optimize::kD2, Optimize::kErms}) {
+      const bool d2 = optimize == Optimize::kD2;
+      CompressOptions options;
+      options.bytes = bytes;
+      options.color = false;
+      options.area_warp = 0.0;
+      options.optimize = optimize;
+      CompressReport report;
+      Result<std::vector<uint8_t>> automatic = compress(blob(), options, &report);
+      ASSERT_TRUE(automatic.ok()) << automatic.status().toString();
+      auto score = [&](const SurfelSet& out) {
+        Result<PointMetrics> m = pointMetrics(blob(), out);
+        Result<MlsError> e = mlsError(blob(), out);
+        EXPECT_TRUE(m.ok() && e.ok());
+        const double d2_term = std::log(std::max(m->ref_to_test.d2_mse, m->test_to_ref.d2_mse));
+        return optimize == Optimize::kD2     ? 2.0 * d2_term
+               : optimize == Optimize::kErms ? 4.0 * std::log(e->e_rms)
+                                             : 2.0 * std::log(e->e_rms) + d2_term;
+      };
+      struct Candidate {
+        double key = std::numeric_limits<double>::infinity();
+        int level = 0;
+        double coded_key = 0.0, refined_key = 0.0;
+        SurfelSet coded, refined;
+      } plain, refined;  // the best by its coded output; the best below J refined
+      options.refine_hint = false;
+      for (int offset = d2 ? -4 : -2; offset <= 0; ++offset) {  // J + 1 has more than 8 vertices a surfel
+        options.level_offset = offset;
+        const int level = 5 + offset;
+        Result<std::vector<uint8_t>> fixed = compress(blob(), options);
+        ASSERT_TRUE(fixed.ok());
+        DecompressOptions finer;
+        finer.level = level + 1;
+        Result<DecodedSurface> finer_out = decompress(fixed->data(), fixed->size(), finer);
+        ASSERT_TRUE(finer_out.ok());
+        Candidate c;
+        c.level = level;
+        c.coded = decoded(*fixed).surfels;
+        c.refined = finer_out->surfels;
+        c.coded_key = score(c.coded) + kLevelSearchStep * level;
+        c.refined_key = score(c.refined) + kLevelSearchStep * level;
+        if (c.coded_key < plain.key) plain = c, plain.key = c.coded_key;
+        if (offset < 0 && c.refined_key < refined.key) refined = c, refined.key = c.refined_key;
+      }
+      const bool hint = plain.refined_key < plain.coded_key;
+      const double plain_key = std::min(plain.coded_key, plain.refined_key);
+      const bool alternative = refined.key < plain_key;
+      const int mode = int(optimize);
+      EXPECT_EQ(report.level, alternative ? refined.level : plain.level) << bytes << " " << mode;
+      EXPECT_EQ(report.refine, alternative || hint) << bytes << " " << mode;
+      const SurfelSet& expected = alternative ? refined.refined : hint ? plain.refined : plain.coded;
+      EXPECT_TRUE(decoded(*automatic).surfels.position == expected.position) << bytes << " " << mode;
+      refined_wins += alternative && refined.level != plain.level;
+    }
+  }
+  EXPECT_GT(refined_wins, 0);  // a coarser refined file beats the search's best and its hint
 }
 
 // The cell fit (CompressOptions::fit_cells) moves each grid vertex onto the least-squares plane of
@@ -735,6 +800,7 @@ TEST(Codec, AutomaticLevelWeighsTheAreaWarpOnTheBaseGrid) {
     CompressOptions options;
     options.bytes = bytes;
     options.color = false;
+    options.refine_hint = false;  // the refined candidates: TheLevelSearchComparesTheRefinedOutputsOfCoarserLevels
     CompressReport report;
     Result<std::vector<uint8_t>> automatic = compress(blob(), options, &report);
     ASSERT_TRUE(automatic.ok()) << automatic.status().toString();
