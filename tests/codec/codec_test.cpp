@@ -602,6 +602,27 @@ TEST(Codec, TheAutomaticLevelKeepsTheBestOfItsCandidates) {
   }
 }
 
+// The blob's geometry alone at `bytes`, the search scoring by `optimize`, the area warp off.
+CompressOptions geometrySearch(std::size_t bytes, Optimize optimize) {
+  CompressOptions options;
+  options.bytes = bytes;
+  options.color = false;
+  options.area_warp = 0.0;
+  options.optimize = optimize;
+  return options;
+}
+
+// What the level search scores `out` by (surfaceScore): 2 ln D2 MSE, 4 ln E_RMS, or their mean.
+double searchScore(const SurfelSet& out, Optimize optimize) {
+  Result<PointMetrics> m = pointMetrics(blob(), out);
+  Result<MlsError> e = mlsError(blob(), out);
+  EXPECT_TRUE(m.ok() && e.ok());
+  const double d2_term = std::log(std::max(m->ref_to_test.d2_mse, m->test_to_ref.d2_mse));
+  return optimize == Optimize::kD2     ? 2.0 * d2_term
+         : optimize == Optimize::kErms ? 4.0 * std::log(e->e_rms)
+                                       : 2.0 * std::log(e->e_rms) + d2_term;
+}
+
 // Optimising one measure alone (CompressOptions::optimize), the search keeps the candidate with
 // the lowest 2 ln D2 MSE (or 4 ln E_RMS) + kLevelSearchStep · level; for D2 it codes every level
 // from J down to 1. At the low rate D2 takes a grid coarser than J − 2 (the balanced search
@@ -610,12 +631,8 @@ TEST(Codec, OptimizingOneMeasureKeepsTheBestCandidateForIt) {
   for (std::size_t bytes : {100, 2400}) {
     for (Optimize optimize : {Optimize::kD2, Optimize::kErms}) {
       const bool d2 = optimize == Optimize::kD2;
-      CompressOptions options;
-      options.bytes = bytes;
-      options.color = false;
-      options.area_warp = 0.0;
+      CompressOptions options = geometrySearch(bytes, optimize);
       options.refine_hint = false;
-      options.optimize = optimize;
       CompressReport report;
       Result<std::vector<uint8_t>> automatic = compress(blob(), options, &report);
       ASSERT_TRUE(automatic.ok()) << automatic.status().toString();
@@ -626,17 +643,7 @@ TEST(Codec, OptimizingOneMeasureKeepsTheBestCandidateForIt) {
         options.level_offset = offset;
         Result<std::vector<uint8_t>> fixed = compress(blob(), options);
         ASSERT_TRUE(fixed.ok());
-        const SurfelSet out = decoded(*fixed).surfels;
-        double key = kLevelSearchStep * (5 + offset);
-        if (d2) {
-          Result<PointMetrics> m = pointMetrics(blob(), out);
-          ASSERT_TRUE(m.ok());
-          key += 2.0 * std::log(std::max(m->ref_to_test.d2_mse, m->test_to_ref.d2_mse));
-        } else {
-          Result<MlsError> e = mlsError(blob(), out);
-          ASSERT_TRUE(e.ok());
-          key += 4.0 * std::log(e->e_rms);
-        }
+        const double key = searchScore(decoded(*fixed).surfels, optimize) + kLevelSearchStep * (5 + offset);
         if (key < best) {
           best = key;
           best_file = std::move(*fixed);
@@ -656,23 +663,11 @@ TEST(Codec, TheLevelSearchComparesTheRefinedOutputsOfCoarserLevels) {
   for (std::size_t bytes : {200, 1200}) {
     for (Optimize optimize : {Optimize::kBalanced, Optimize::kD2, Optimize::kErms}) {
       const bool d2 = optimize == Optimize::kD2;
-      CompressOptions options;
-      options.bytes = bytes;
-      options.color = false;
-      options.area_warp = 0.0;
-      options.optimize = optimize;
+      CompressOptions options = geometrySearch(bytes, optimize);
       CompressReport report;
       Result<std::vector<uint8_t>> automatic = compress(blob(), options, &report);
       ASSERT_TRUE(automatic.ok()) << automatic.status().toString();
-      auto score = [&](const SurfelSet& out) {
-        Result<PointMetrics> m = pointMetrics(blob(), out);
-        Result<MlsError> e = mlsError(blob(), out);
-        EXPECT_TRUE(m.ok() && e.ok());
-        const double d2_term = std::log(std::max(m->ref_to_test.d2_mse, m->test_to_ref.d2_mse));
-        return optimize == Optimize::kD2     ? 2.0 * d2_term
-               : optimize == Optimize::kErms ? 4.0 * std::log(e->e_rms)
-                                             : 2.0 * std::log(e->e_rms) + d2_term;
-      };
+      auto score = [&](const SurfelSet& out) { return searchScore(out, optimize); };
       struct Candidate {
         double key = std::numeric_limits<double>::infinity();
         int level = 0;
