@@ -1187,10 +1187,9 @@ Result<LevelChoice> chooseLevel(Prepared& prepared, const CompressOptions& optio
   return best;
 }
 
-// The refinement hint (CompressOptions::refine_hint): the geometry-only file of a level decoded
-// one level finer, which the flag kFlagRefine asks the decoder for; set where that scores lower.
-// The masks and coefficients are unchanged.
-// The score of the geometry-only `file` of level `level` decoded one level finer.
+// The refinement hint (CompressOptions::refine_hint) asks the decoder to put a geometry-only file
+// out one level finer; the encoder sets it where that output scores lower. refinedScore is the
+// score of the file of level `level` decoded so.
 Result<double> refinedScore(Prepared& prepared, const std::vector<uint8_t>& file, int level, Optimize optimize) {
   DecompressOptions finer;
   finer.level = level + 1;
