@@ -1075,6 +1075,7 @@ struct LevelChoice {
   std::vector<uint8_t> file;  // empty: code the file at `level`
   CompressReport report;
   double score = 0.0;         // of the level's trial file (surfaceScore), decoded at `level`
+  std::optional<double> refined_score;  // of that file decoded one level finer, where the search scored it
   // The best of the levels below J decoded one level finer, as the refinement hint would put them
   // out, by the same key (level 0: none scored). The winner above gets its hint afterwards.
   struct Refined {
@@ -1122,9 +1123,11 @@ Result<LevelChoice> chooseLevel(Prepared& prepared, const CompressOptions& optio
     // the bunny's level-4 file at 0.25 bpp lost to level 5 (1.09e-2) and refined beats it
     // (8.56e-3). Kept apart from the search's best, which decides whether J + 1 is tried and
     // whose own hint is scored after the search (J's refined decode is the dearest).
+    std::optional<double> refined_score;
     if (!split && options.refine_hint && report.channels == 3 && level < base) {
       Result<double> refined = refinedScore(prepared, *file, level, options.optimize);
       if (!refined.ok()) return refined.status();
+      refined_score = *refined;
       if (*refined + kLevelSearchStep * level < refined_key) {
         refined_key = *refined + kLevelSearchStep * level;
         best.refined = {level, *file, report, *refined};
@@ -1134,6 +1137,7 @@ Result<LevelChoice> chooseLevel(Prepared& prepared, const CompressOptions& optio
     if (key < best_key) {
       best_key = key;
       best.score = *score;
+      best.refined_score = refined_score;
       best.level = level;
       best.file = split ? std::vector<uint8_t>{} : std::move(*file);
       best.report = std::move(report);
@@ -1298,31 +1302,35 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
     if (!choice->file.empty()) {
       // The trial was the file itself: keep it, with its report (its stages are in the search's).
       clock.finish();
-      std::vector<StageTime> stages = std::move(r.stages);
       const int trials = r.level_trials;
-      r = std::move(choice->report);
-      r.stages = std::move(stages);
-      r.level_trials = trials;
+      auto adopt = [&](CompressReport& trial_report) {
+        std::vector<StageTime> stages = std::move(r.stages);
+        r = std::move(trial_report);
+        r.stages = std::move(stages);
+        r.level_trials = trials;
+      };
+      adopt(choice->report);
       std::vector<uint8_t> file = std::move(choice->file);
       double key = choice->score + kLevelSearchStep * level;
       if (options.refine_hint && r.channels == 3 && level < kMaxLevel &&
           Icosphere::vertexCount(level + 1) <= kMaxTrialVertices) {
-        StageClock refine_clock(r.stages, options.progress);
-        refine_clock.begin("refine hint", 0.98);
-        Result<double> refined = refinedScore(prepared, file, level, options.optimize);
-        if (!refined.ok()) return refined.status();
+        std::optional<double> refined = choice->refined_score;
+        if (!refined) {
+          StageClock refine_clock(r.stages, options.progress);
+          refine_clock.begin("refine hint", 0.98);
+          Result<double> score = refinedScore(prepared, file, level, options.optimize);
+          if (!score.ok()) return score.status();
+          refined = *score;
+          refine_clock.finish();
+        }
         if (*refined < choice->score) {
           if (Status s = setRefineFlag(file, r); !s.ok()) return s;
           key = *refined + kLevelSearchStep * level;
         }
-        refine_clock.finish();
       }
       LevelChoice::Refined& alternative = choice->refined;
       if (alternative.level > 0 && alternative.score + kLevelSearchStep * alternative.level < key) {
-        std::vector<StageTime> kept_stages = std::move(r.stages);
-        r = std::move(alternative.report);
-        r.stages = std::move(kept_stages);
-        r.level_trials = trials;
+        adopt(alternative.report);
         level = alternative.level;
         file = std::move(alternative.file);
         if (Status s = setRefineFlag(file, r); !s.ok()) return s;
