@@ -1054,8 +1054,8 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
 // measure and pc_error's, so that a dB of either counts the same; a finer level must lower the
 // score's log by kLevelSearchStep per level (codec.h). The area warp is judged on the J grid
 // (warped and unwarped map) and the levels are tried with the winner; when a coarser level wins,
-// the other map is tried on it too. Returns the best level, with its trial file and report when
-// the trial was the whole file (no split colour).
+// coded or refined (below J), the other map is tried on it too. Returns the best level, with its
+// trial file and report when the trial was the whole file (no split colour).
 // E_RMS costs more with larger sets and far more where a crushed map piles decoded points up (20 s
 // for one trial on the armadillo surfelized at 134k), so compress searches only inputs of at most
 // kMaxSearchSurfels whose J grid has at most kMaxTrialVertices.
@@ -1107,7 +1107,9 @@ Result<LevelChoice> chooseLevel(Prepared& prepared, const CompressOptions& optio
   double refined_key = best_key;                                // of best.refined
   // Scores `level` and keeps it if it is the best so far. A level other than the base that
   // cannot be coded is skipped; the base level's failure is the caller's.
+  std::vector<std::pair<int, bool>> tried;  // (level, area warp used)
   auto trial = [&](int level) -> Status {
+    tried.emplace_back(level, r.area_warp_used);
     CompressReport report = r;
     report.stages.clear();
     StageClock trial_clock(report.stages, nullptr);
@@ -1183,10 +1185,18 @@ Result<LevelChoice> chooseLevel(Prepared& prepared, const CompressOptions& optio
       break;
     if (Status s = trial(finer); !s.ok()) return s;
   }
+  // The warp was judged on the J grid: on a coarser level that won, coded or refined, the other
+  // map may be the better (the armadillo at 1 bpp scored by E_RMS: level 4 refined, on the other
+  // map). Not on J + 1, whose trial is the dearest: 3 s of the bunny's search.
+  auto tryMap = [&](int level, bool warped) -> Status {
+    if (std::find(tried.begin(), tried.end(), std::pair{level, warped}) != tried.end()) return Status();
+    return r.area_warp_used == warped ? trial(level) : tryOtherMap(level);
+  };
   if (!prepared.unwarped.empty() && best.level < base) {
-    // The warp was judged on the J grid: on the coarser level that won, the other map may be the
-    // better. (Not on J + 1, whose trial is the dearest: 3 s of the bunny's search.)
-    if (Status s = tryOtherMap(best.level); !s.ok()) return s;
+    if (Status s = tryMap(best.level, !r.area_warp_used); !s.ok()) return s;
+  }
+  if (!prepared.unwarped.empty() && best.refined.level > 0) {
+    if (Status s = tryMap(best.refined.level, !best.refined.report.area_warp_used); !s.ok()) return s;
   }
   return best;
 }

@@ -613,15 +613,16 @@ CompressOptions geometrySearch(std::size_t bytes, Optimize optimize) {
 }
 
 // What the level search scores `out` by (surfaceScore): 2 ln D2 MSE, 4 ln E_RMS, or their mean.
-double searchScore(const SurfelSet& out, Optimize optimize) {
-  Result<PointMetrics> m = pointMetrics(blob(), out);
-  Result<MlsError> e = mlsError(blob(), out);
+double searchScore(const SurfelSet& input, const SurfelSet& out, Optimize optimize) {
+  Result<PointMetrics> m = pointMetrics(input, out);
+  Result<MlsError> e = mlsError(input, out);
   EXPECT_TRUE(m.ok() && e.ok());
   const double d2_term = std::log(std::max(m->ref_to_test.d2_mse, m->test_to_ref.d2_mse));
   return optimize == Optimize::kD2     ? 2.0 * d2_term
          : optimize == Optimize::kErms ? 4.0 * std::log(e->e_rms)
                                        : 2.0 * std::log(e->e_rms) + d2_term;
 }
+double searchScore(const SurfelSet& out, Optimize optimize) { return searchScore(blob(), out, optimize); }
 
 // Optimising one measure alone (CompressOptions::optimize), the search keeps the candidate with
 // the lowest 2 ln D2 MSE (or 4 ln E_RMS) + kLevelSearchStep · level; for D2 it codes every level
@@ -829,6 +830,42 @@ TEST(Codec, AutomaticLevelWeighsTheAreaWarpOnTheBaseGrid) {
     } else {
       EXPECT_EQ(report.area_warp_used, warped_score <= plain_score) << bytes;
     }
+  }
+}
+
+// The area warp is judged on the J grid; where a level below J wins refined (the hint's output),
+// the other map is tried on that level too. On an ellipsoid of 1500 surfels (J = 4) at 375 bytes,
+// scored by E_RMS, level 3 refined wins on the warped map, which the search had not tried there.
+// The file scores no worse than that level's file on either map, decoded one level finer.
+TEST(Codec, ARefinedCoarserWinnerHasTriedBothMaps) {
+  Result<Mesh> mesh = generateMesh("ellipsoid", 160);
+  ASSERT_TRUE(mesh.ok());
+  Result<SurfelSet> input = surfelize(*mesh, {.count = 1500, .seed = 1});
+  ASSERT_TRUE(input.ok());
+  CompressOptions options;
+  options.bytes = 375;
+  options.color = false;
+  options.optimize = Optimize::kErms;
+  CompressReport report;
+  Result<std::vector<uint8_t>> automatic = compress(*input, options, &report);
+  ASSERT_TRUE(automatic.ok()) << automatic.status().toString();
+  EXPECT_EQ(report.level, 3);
+  EXPECT_TRUE(report.refine);
+  EXPECT_TRUE(report.area_warp_used);
+  const double automatic_score = searchScore(*input, decoded(*automatic).surfels, options.optimize);
+  options.refine_hint = false;
+  options.level_offset = -1;
+  for (double warp : {CompressOptions{}.area_warp, 0.0}) {
+    options.area_warp = warp;
+    Result<std::vector<uint8_t>> fixed = compress(*input, options);
+    ASSERT_TRUE(fixed.ok());
+    DecompressOptions finer;
+    finer.level = 4;
+    Result<DecodedSurface> out = decompress(fixed->data(), fixed->size(), finer);
+    ASSERT_TRUE(out.ok());
+    const double score = searchScore(*input, out->surfels, options.optimize);
+    EXPECT_LE(automatic_score, score + kKeyRounding) << "warp " << warp;
+    if (warp > 0.0) EXPECT_TRUE(out->surfels.position == decoded(*automatic).surfels.position);  // that file, refined
   }
 }
 
