@@ -188,8 +188,13 @@ int runInfoStream(const std::string& path, bool json) {
     std::printf("stream          whole, every coded bit-plane (%d)\n", r.planes_completed);
   else
     std::printf("stream          whole, %d bit-planes and part of the next (the budget ended there)\n", r.planes_completed);
-  std::printf("decodes to      %zu surfels (level %d%s)\n", decoded->surfels.size(), r.level,
-              r.level > r.coded_level ? ", one finer than coded, as the file's refinement hint asks" : "");
+  // Split colour on a finer grid decodes to that grid, the geometry refined to it; the hint adds a level.
+  const int grid_level = r.split_color ? std::max(r.coded_level, r.color_level) : r.coded_level;
+  const char* why = r.level > grid_level    ? (r.split_color ? ", one finer than the colour's, as the file's refinement hint asks"
+                                                             : ", one finer than coded, as the file's refinement hint asks")
+                    : r.level > r.coded_level ? ", the colour's: the geometry refined to it"
+                                              : "";
+  std::printf("decodes to      %zu surfels (level %d%s)\n", decoded->surfels.size(), r.level, why);
   return 0;
 }
 

@@ -318,6 +318,13 @@ TEST(Cli, InfoOfAStreamSaysWhatItsHeaderAndMasksSay) {
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_NE(r.out.find("surfelwave stream, format 2.0"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("a stream of its own"), std::string::npos) << r.out;
+  // Colour a level finer: the file decodes to the colour's grid, which is not the refinement hint.
+  ASSERT_EQ(run("compress " + in.string() + " " + out.string() + " --bytes 900 --level-offset 0 --color-level-offset 1").exit_code, 0);
+  r = run("info " + out.string());
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("grid level      4"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("(level 5, the colour's: the geometry refined to it)"), std::string::npos) << r.out;
+  EXPECT_EQ(r.out.find("refinement hint"), std::string::npos) << r.out;
   std::string bytes = slurp(out);
   bytes[bytes.size() - 10] = char(bytes[bytes.size() - 10] ^ 0x55);  // the stream checksum fails
   const fs::path damaged = scratch() / "info-damaged.sfw";
