@@ -15,7 +15,9 @@ reported in the CSV as map_ms. Progress goes to stderr.
 The embedding check (issue 6: a K-byte prefix of a larger stream against a file compressed at K
 bytes): each model's file at the highest rate is cut at every lower rate's file size and decoded
 (`decompress --max-bytes K`); its rows have codec `surfelwave-prefix`, and a second table gives the
-differences with the grid level each file chose (`--no-prefix` skips it).
+differences with the grid level each file chose (`--no-prefix` skips it). With it, the same file
+is put out on the two grid levels below its own (`decompress --level`, the coded surface at the
+coarser grid's vertices): codec `surfelwave-coarser`, setting = the output level.
 """
 import argparse, csv, json, os, shlex, subprocess, sys, time
 
@@ -173,6 +175,18 @@ def main():
                 prefixes.append(dict(entry, e_rms_dbb=e['e_rms_dbb'], d2_psnr=e['d2_psnr']))
                 print(f'  prefix of {top} bpp at {c["bytes"]:6} B: E_RMS {e["e_rms_dbb"]:.3e}  D2 {e["d2_psnr"]:.2f} dB',
                       file=sys.stderr)
+            for level in (top_c['level'] - 1, top_c['level'] - 2):
+                if level < 1:
+                    continue
+                dec = os.path.join(out, f'{name}-{top}-level-{level}-dec.ply')
+                d = json.loads(run([sw, 'decompress', top_sfw, dec, '--level', str(level), '--json']))
+                e = error(sw, ref, dec)
+                rows.append(dict(model=name, codec='surfelwave-coarser', setting=level, surfels=n,
+                                 bytes=top_c['bytes'], bpp=8 * top_c['bytes'] / n, e_rms_dbb=e['e_rms_dbb'],
+                                 d1_psnr=e['d1_psnr'], d2_psnr=e['d2_psnr'], hausdorff_dbb=e['hausdorff_dbb'],
+                                 encode_ms='', decode_ms=d['ms'], map_ms=''))
+                print(f'  {top} bpp file (level {top_c["level"]}) on level {level}: {d["surfels_out"]:6} surfels  '
+                      f'E_RMS {e["e_rms_dbb"]:.3e}  D2 {e["d2_psnr"]:.2f} dB', file=sys.stderr)
         if a.no_draco:
             continue
         positions = os.path.join(out, f'{name}-xyz.ply')

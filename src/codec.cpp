@@ -374,19 +374,21 @@ void weightCoefficients(const SphericalWavelet& wavelet, bool local_frames, bool
 }
 
 // The decoder's synthesis of decoded coefficients of a level-`coded_level` grid: unweighting, local
-// frames, the inverse wavelet transform, to the signal at `level` (partial synthesis below the
-// coded level, butterfly subdivision above it).
+// frames, the inverse wavelet transform, to the signal at `level` (butterfly subdivision above the
+// coded level). Below it, the coded level's signal at that level's vertices (the grids are nested)
+// rather than the partial synthesis, whose coarse signal the lifting's update step has smoothed:
+// where a crushed map leaves large details, it lies far off the surface (the bunny's 4 bpp file
+// on level 6, decoded on level 5: D2 45.84 dB partially synthesised, 64.86 so).
 Eigen::MatrixXd synthesise(Eigen::MatrixXd coded, int coded_level, int level, bool local_frames,
                            const std::vector<uint8_t>& snapped = {}, std::vector<uint8_t>* gaps = nullptr) {
   const std::shared_ptr<const SphericalWavelet> wavelet = SphericalWavelet::get(coded_level);
   weightCoefficients(*wavelet, local_frames, false, coded);
   if (local_frames) geometryFromLocalFrames(*wavelet, coded);
+  wavelet->inverse(coded);
   if (level <= coded_level) {
-    wavelet->inverse(coded, level);
     coded.conservativeResize(Eigen::Index(Icosphere::vertexCount(level)), Eigen::NoChange);
     return coded;
   }
-  wavelet->inverse(coded);
   Eigen::MatrixXd signal = Eigen::MatrixXd::Zero(Eigen::Index(Icosphere::vertexCount(level)), coded.cols());
   signal.topRows(coded.rows()) = coded;
   butterflyRefine(*Icosphere::get(level), coded_level, signal, snapped, gaps);

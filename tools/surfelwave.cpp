@@ -1389,7 +1389,7 @@ int main(int argc, char** argv) {
   decompress->add_option("--max-bytes", decomp.max_bytes, "Decode only this prefix of the file")->check(CLI::PositiveNumber);
   decompress->add_option("--level", decomp.level,
                          "Output grid level (above the coded level: butterfly refinement, without the new vertices on edges "
-                         "that span a gap)")
+                         "that span a gap; below it: the coded surface at that level's vertices)")
       ->check(CLI::Range(0, 10));
   decompress->add_option("--mesh", decomp.mesh_out, "Also write the decoded surface as a triangle mesh .ply");
   decompress->add_flag("--keep-outliers", decomp.keep_outliers,

@@ -191,7 +191,8 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
 
 struct DecompressOptions {
   std::size_t max_bytes = std::numeric_limits<std::size_t>::max();  // decode only this prefix of the file
-  // Output grid level; above the coded level the surface is refined by butterfly subdivision.
+  // Output grid level; above the coded level the surface is refined by butterfly subdivision,
+  // below it the coded level's surface is put out at that level's vertices.
   // −1: the coded level, or one above it where the file asks for that (CompressOptions::refine_hint).
   int level = -1;
   bool keep_outliers = false;  // keep the vertices of the outlier mask (FORMAT.md §3.4)

@@ -248,6 +248,10 @@ TEST(Codec, GeometryOnlyAndRefinedOutput) {
   const DecodedSurface coded = decoded(file);
   for (std::size_t i = 0; i < coded.surfels.size(); ++i)
     EXPECT_LT((fine->surfels.position[i] - coded.surfels.position[i]).norm(), 1e-9 * diagonal(blob()));
+  // A coarser level is the coded surface at that level's vertices, not the wavelet's coarse signal.
+  EXPECT_GT(coded.surfels.size(), coarse->surfels.size());
+  for (std::size_t i = 0; i < coarse->surfels.size(); ++i)
+    EXPECT_TRUE(coarse->surfels.position[i] == coded.surfels.position[i]) << i;
   // The blob's map crushes nothing: no grid edge spans a gap.
   DecompressReport report;
   options.level = 6;
