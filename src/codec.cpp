@@ -1187,9 +1187,10 @@ Result<LevelChoice> chooseLevel(Prepared& prepared, const CompressOptions& optio
       break;
     if (Status s = trial(finer); !s.ok()) return s;
   }
-  // The warp was judged on the J grid: on a coarser level that won, coded or refined, the other
-  // map may be the better (the armadillo at 1 bpp scored by E_RMS: level 4 refined, on the other
-  // map). Not on J + 1, whose trial is the dearest: 3 s of the bunny's search.
+  // The warp was judged on the J grid: on a coarser level that won, coded or refined (by the
+  // keys so far; the winner's own hint is scored later), the other map may be the better (the
+  // armadillo at 1 bpp scored by E_RMS: level 4 refined, on the other map). Not on J + 1, whose
+  // trial is the dearest: 3 s of the bunny's search.
   auto tryMap = [&](int level, bool warped) -> Status {
     if (std::find(tried.begin(), tried.end(), std::pair{level, warped}) != tried.end()) return Status();
     return r.area_warp_used == warped ? trial(level) : tryOtherMap(level);
@@ -1197,7 +1198,7 @@ Result<LevelChoice> chooseLevel(Prepared& prepared, const CompressOptions& optio
   if (!prepared.unwarped.empty() && best.level < base) {
     if (Status s = tryMap(best.level, !r.area_warp_used); !s.ok()) return s;
   }
-  if (!prepared.unwarped.empty() && best.refined.level > 0) {
+  if (!prepared.unwarped.empty() && best.refined.level > 0 && refined_key < best_key) {
     if (Status s = tryMap(best.refined.level, !best.refined.report.area_warp_used); !s.ok()) return s;
   }
   return best;
