@@ -1107,9 +1107,9 @@ Result<LevelChoice> chooseLevel(Prepared& prepared, const CompressOptions& optio
   LevelChoice best;
   double best_key = std::numeric_limits<double>::infinity();  // score + kLevelSearchStep · level
   double refined_key = best_key;                                // of best.refined
+  std::vector<std::pair<int, bool>> tried;  // (level, area warp used) of every trial
   // Scores `level` and keeps it if it is the best so far. A level other than the base that
   // cannot be coded is skipped; the base level's failure is the caller's.
-  std::vector<std::pair<int, bool>> tried;  // (level, area warp used)
   auto trial = [&](int level) -> Status {
     tried.emplace_back(level, r.area_warp_used);
     CompressReport report = r;
@@ -1185,7 +1185,20 @@ Result<LevelChoice> chooseLevel(Prepared& prepared, const CompressOptions& optio
     if (!searchConsiders(finer, base) ||
         double(Icosphere::vertexCount(finer)) > kMaxVerticesPerSurfel * double(n))
       break;
+    LevelChoice::Refined beaten{best.level, best.file, best.report, 0.0};
     if (Status s = trial(finer); !s.ok()) return s;
+    // Where the finer level wins, the level it beat, refined (its hint, which compress scores for
+    // the winner only), is a candidate too: scored by E_RMS, the lion at 2 bpp took level 6
+    // (4.13e-3) where level 5 refined gives 3.88e-3.
+    if (best.level == finer && !split && options.refine_hint && beaten.report.channels == 3) {
+      Result<double> refined = refinedScore(prepared, beaten.file, beaten.level, options.optimize);
+      if (!refined.ok()) return refined.status();
+      if (*refined + kLevelSearchStep * beaten.level < refined_key) {
+        refined_key = *refined + kLevelSearchStep * beaten.level;
+        beaten.score = *refined;
+        best.refined = std::move(beaten);
+      }
+    }
   }
   // The warp was judged on the J grid: on a coarser level that won, coded or refined (by the
   // keys so far; the winner's own hint is scored later), the other map may be the better (the

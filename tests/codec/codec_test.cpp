@@ -873,6 +873,36 @@ TEST(Codec, ARefinedCoarserWinnerHasTriedBothMaps) {
   }
 }
 
+// Where J + 1 wins the search, J refined (J's own hint, which compress scores for the winner only)
+// is a candidate too. Scored by E_RMS the shared lion (8356 surfels, J = 5) at 2089 bytes took
+// level 6 before, where level 5 refined scores better: its key is below J + 1's, decoded at its
+// level or refined.
+TEST(Codec, TheLevelThatJPlusOneBeatIsScoredRefinedToo) {
+  const std::string path = std::string(SURFELWAVE_SHARED_DATA) + "/lion/lion.off";
+  if (!std::filesystem::exists(path)) GTEST_SKIP() << "no shared data at " << path;
+  Result<SurfelSet> lion = loadSurfels(path);
+  ASSERT_TRUE(lion.ok()) << lion.status().toString();
+  CompressOptions options;
+  options.bytes = 2089;
+  options.optimize = Optimize::kErms;
+  CompressReport report;
+  Result<std::vector<uint8_t>> automatic = compress(*lion, options, &report);
+  ASSERT_TRUE(automatic.ok()) << automatic.status().toString();
+  EXPECT_EQ(report.level, 5);
+  EXPECT_TRUE(report.refine);
+  const double automatic_key = searchScore(*lion, decoded(*automatic).surfels, options.optimize) + kLevelSearchStep * 5;
+  options.level_offset = 1;
+  Result<std::vector<uint8_t>> finer = compress(*lion, options);
+  ASSERT_TRUE(finer.ok());
+  DecompressOptions refined;
+  refined.level = 7;
+  Result<DecodedSurface> finer_refined = decompress(finer->data(), finer->size(), refined);
+  ASSERT_TRUE(finer_refined.ok());
+  const DecodedSurface finer_coded = decoded(*finer);
+  for (const SurfelSet* out : {&finer_coded.surfels, static_cast<const SurfelSet*>(&finer_refined->surfels)})
+    EXPECT_LT(automatic_key, searchScore(*lion, *out, options.optimize) + kLevelSearchStep * 6);
+}
+
 // 2000 surfels: J = 4 and J + 1 (10242 vertices) is within 8 per surfel. J + 1 is tried only when
 // J beat J − 1 and J − 2; the file is the best of the levels tried. (On this smooth blob J beats
 // the coarser levels at both rates, so the branch where a coarser grid wins is not exercised here.)
