@@ -899,7 +899,8 @@ Decodes a .sfw stream or any prefix of one (max_bytes: decode only that many byt
 gives a coarser surface). Gives one surfel per kept grid vertex: positions, normals, radii, colors if
 coded, and "faces", the grid triangles among them (outward). level: the output grid level; above the
 coded one the surface is refined by butterfly subdivision, without the new vertices on edges that span
-a gap (longer than twice the median; keep_gaps=True keeps them). keep_outliers: keep the vertices the file's
+a gap (longer than twice the median), and a geometry-only file's coded levels lose the uncoded vertices
+on such edges where most are uncoded (keep_gaps=True keeps both). keep_outliers: keep the vertices the file's
 outlier mask drops (decoded vertices far off the input). Normals are fitted to the nearest decoded points
 and radii are at most the distance to the sixth nearest; mesh_splats=True takes both from the grid mesh
 alone. The report has the keys of

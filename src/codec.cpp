@@ -100,30 +100,33 @@ void quantiseKlt(const Klt& klt, ContainerHeader& header) {
 // level spans a gap (decompress without a snap mask).
 constexpr double kGapFactor = 2.0;
 
+// kGapFactor × the median length (columns 0–2) of the level-j edges that `stencils` subdivide:
+// a longer edge spans a part the map crushed or a hole, and its butterfly midpoint lies off the
+// surface. Infinite on a degenerate grid (no edge is a gap). `length` is scratch.
+double gapLength(std::span<const OddVertexStencil> stencils, const Eigen::MatrixXd& signal, std::vector<double>& length) {
+  length.resize(stencils.size());
+  for (std::size_t k = 0; k < stencils.size(); ++k)
+    length[k] = (signal.block<1, 3>(stencils[k].v0, 0) - signal.block<1, 3>(stencils[k].v1, 0)).norm();
+  std::nth_element(length.begin(), length.begin() + std::ptrdiff_t(length.size() / 2), length.end());
+  const double median = length[length.size() / 2];
+  return median > 0.0 ? kGapFactor * median : std::numeric_limits<double>::infinity();
+}
+
 // Interpolating butterfly subdivision from level `from` to the sphere's level (the predict step of
 // the inverse transform with zero details and no update, so the coded vertices keep their values).
 // A new vertex flagged in `snapped` (indexed by vertex, any length) takes the value of its edge's
 // end v0 instead: the encoder flags those the butterfly would put far off the surface.
 // With `gaps` (a departure from plain subdivision, for a decoder without a snap mask): a new
-// vertex whose edge (columns 0–2) is longer than kGapFactor × the median edge of its level also
-// takes v0's value and is flagged in *gaps (resized to the sphere's vertex count). Such an edge
-// spans a part the map crushed or a hole, and its midpoint lies off the surface.
+// vertex whose edge is longer than gapLength also takes v0's value and is flagged in *gaps
+// (resized to the sphere's vertex count, flags below V_from kept).
 void butterflyRefine(const Icosphere& sphere, int from, Eigen::MatrixXd& signal, const std::vector<uint8_t>& snapped = {},
                      std::vector<uint8_t>* gaps = nullptr) {
-  if (gaps) gaps->assign(Icosphere::vertexCount(sphere.level()), 0);
+  if (gaps) gaps->resize(Icosphere::vertexCount(sphere.level()), 0);
   std::vector<double> length;
   for (int j = from; j < sphere.level(); ++j) {
     const std::span<const OddVertexStencil> stencils = sphere.stencils(j);
     const Eigen::Index first = Eigen::Index(Icosphere::vertexCount(j));
-    double longest = std::numeric_limits<double>::infinity();
-    if (gaps) {
-      length.resize(stencils.size());
-      for (std::size_t k = 0; k < stencils.size(); ++k)
-        length[k] = (signal.block<1, 3>(stencils[k].v0, 0) - signal.block<1, 3>(stencils[k].v1, 0)).norm();
-      std::nth_element(length.begin(), length.begin() + std::ptrdiff_t(length.size() / 2), length.end());
-      const double median = length[length.size() / 2];
-      if (median > 0.0) longest = kGapFactor * median;  // else a degenerate grid: no edge is a gap
-    }
+    const double longest = gaps ? gapLength(stencils, signal, length) : std::numeric_limits<double>::infinity();
 #pragma omp parallel for schedule(static)
     for (std::ptrdiff_t k = 0; k < std::ptrdiff_t(stencils.size()); ++k) {
       const OddVertexStencil& s = stencils[std::size_t(k)];
@@ -137,6 +140,38 @@ void butterflyRefine(const Icosphere& sphere, int from, Eigen::MatrixXd& signal,
                                 0.0625 * (signal.row(s.w[0]) + signal.row(s.w[1]) + signal.row(s.w[2]) + signal.row(s.w[3]));
     }
   }
+}
+
+// The same rule inside the coded levels (a departure from the paper's decoder): a vertex of
+// band j < `to` whose geometry details were not received (`uncoded`) sits at the butterfly's
+// prediction, which on an edge longer than gapLength lies off the surface as in a refinement.
+// Such vertices are flagged in the result (V_to entries) in a band where most of the long edges'
+// vertices are uncoded, so that the coder has not reached their details yet; where most are coded,
+// the few left have small details (the bunny's 4 bpp file: 4.5 % uncoded on the finest band) and
+// are the only points of a thin part. A low-rate file or a short prefix of a fine level leaves
+// them where the map crushed a part or spans a hole (the bunny at 2,177 bytes on level 6, 73 %
+// uncoded on the finest band: D2 45.0 dB with them, 46.3 without).
+std::vector<uint8_t> uncodedGaps(const Icosphere& sphere, int to, const std::vector<uint8_t>& uncoded,
+                                 const Eigen::MatrixXd& signal) {
+  std::vector<uint8_t> gaps(Icosphere::vertexCount(to), 0);
+  std::vector<double> length;
+  std::vector<std::size_t> long_uncoded;
+  for (int j = 0; j < to; ++j) {
+    const std::span<const OddVertexStencil> stencils = sphere.stencils(j);
+    const std::size_t first = Icosphere::vertexCount(j);
+    const double longest = gapLength(stencils, signal, length);
+    std::size_t long_edges = 0;
+    long_uncoded.clear();
+    for (std::size_t k = 0; k < stencils.size(); ++k) {
+      const OddVertexStencil& s = stencils[k];
+      if ((signal.block<1, 3>(s.v0, 0) - signal.block<1, 3>(s.v1, 0)).norm() <= longest) continue;
+      ++long_edges;
+      if (uncoded[first + k]) long_uncoded.push_back(first + k);
+    }
+    if (2 * long_uncoded.size() > long_edges)
+      for (std::size_t v : long_uncoded) gaps[v] = 1;
+  }
+  return gaps;
 }
 
 // far[v]: grid vertex v (at its resampled position) lies farther than factor × the nearest
@@ -379,12 +414,20 @@ void weightCoefficients(const SphericalWavelet& wavelet, bool local_frames, bool
 // rather than the partial synthesis, whose coarse signal the lifting's update step has smoothed:
 // where a crushed map leaves large details, it lies far off the surface (the bunny's 4 bpp file
 // on level 6, decoded on level 5: D2 45.84 dB partially synthesised, 64.86 so).
+// With `gaps` (columns 0–2 a rotation of x, y, z), the gap vertices of uncodedGaps and of
+// butterflyRefine are flagged there (V_level entries).
 Eigen::MatrixXd synthesise(Eigen::MatrixXd coded, int coded_level, int level, bool local_frames,
                            const std::vector<uint8_t>& snapped = {}, std::vector<uint8_t>* gaps = nullptr) {
   const std::shared_ptr<const SphericalWavelet> wavelet = SphericalWavelet::get(coded_level);
+  std::vector<uint8_t> uncoded;
+  if (gaps) {
+    uncoded.resize(std::size_t(coded.rows()));
+    for (Eigen::Index i = 0; i < coded.rows(); ++i) uncoded[std::size_t(i)] = (coded.block<1, 3>(i, 0).array() == 0.0).all();
+  }
   weightCoefficients(*wavelet, local_frames, false, coded);
   if (local_frames) geometryFromLocalFrames(*wavelet, coded);
   wavelet->inverse(coded);
+  if (gaps) *gaps = uncodedGaps(wavelet->sphere(), std::min(level, coded_level), uncoded, coded);
   if (level <= coded_level) {
     coded.conservativeResize(Eigen::Index(Icosphere::vertexCount(level)), Eigen::NoChange);
     return coded;
@@ -1118,7 +1161,9 @@ Result<LevelChoice> chooseLevel(Prepared& prepared, const CompressOptions& optio
     Result<std::vector<uint8_t>> file = encodeOnGrid(prepared, level, geometry, report, trial_clock);
     if (!file.ok()) return level == base ? file.status() : Status();
     ++r.level_trials;
-    Result<DecodedSurface> decoded = decompress(file->data(), file->size());
+    DecompressOptions as_put_out;
+    as_put_out.keep_gaps = split;  // as the split file's decoder, which drops no gap vertex
+    Result<DecodedSurface> decoded = decompress(file->data(), file->size(), as_put_out);
     if (!decoded.ok()) return decoded.status();
     Result<double> score = surfaceScore(prepared, decoded->surfels, options.optimize);
     if (!score.ok()) return score.status();
@@ -1622,8 +1667,9 @@ Result<DecodedSurface> decompress(const uint8_t* data, std::size_t size, const D
   const bool local_frames = (header.flags & kFlagLocalFrames) != 0;
   // Refined above the coded level from a geometry-only file (its 3 channels a rotation of x, y, z),
   // the new vertices on edges that span a gap are dropped (butterflyRefine).
+  // So are the vertices of the coded levels whose details were not received (uncodedGaps).
   std::vector<uint8_t> gaps;
-  const bool find_gaps = !split && channels == 3 && level > coded_level && !options.keep_gaps;
+  const bool find_gaps = !split && channels == 3 && !options.keep_gaps;
   Eigen::MatrixXd signal =
       synthesise(std::move(decoded->coefficients), coded_level, level, local_frames, snapped, find_gaps ? &gaps : nullptr);
   if (split) {

@@ -1395,7 +1395,7 @@ int main(int argc, char** argv) {
   decompress->add_flag("--keep-outliers", decomp.keep_outliers,
                        "Keep the vertices the file's outlier mask drops (the decoded vertices far off the input)");
   decompress->add_flag("--keep-gaps", decomp.keep_gaps,
-                       "With --level above the coded level: keep the new vertices on edges that span a gap");
+                       "Geometry-only file: keep the vertices on grid edges that span a gap (new ones of --level above the coded level; uncoded ones of a low-rate file or a short prefix)");
   decompress->add_flag("--mesh-splats", decomp.mesh_splats,
                        "Normals and radii from the grid mesh alone (default: fitted to the nearest decoded points)");
   output.addTo(decompress);

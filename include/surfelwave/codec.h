@@ -196,8 +196,8 @@ struct DecompressOptions {
   // −1: the coded level, or one above it where the file asks for that (CompressOptions::refine_hint).
   int level = -1;
   bool keep_outliers = false;  // keep the vertices of the outlier mask (FORMAT.md §3.4)
-  // Refining a geometry-only file above its level: keep the new vertices on edges that span a gap
-  // (DecompressReport::gap_vertices), at the butterfly's positions.
+  // Geometry-only file: keep the vertices on grid edges that span a gap (DecompressReport::gap_vertices),
+  // at the butterfly's positions.
   bool keep_gaps = false;
   // Normals and radii as the grid mesh gives them (normal of the incident triangles, radius from the
   // longest incident edge). Default: fitted to the nearest decoded points (fitSplatsToNeighbours),
@@ -228,9 +228,11 @@ struct DecompressReport {
   bool hole_mask_deferred = false;   // it is the deferred one (FORMAT.md §3.1), not one at the stream's start
   std::size_t outlier_vertices = 0;  // and by the outlier mask (not counting those the hole mask drops)
   std::size_t snapped_vertices = 0;  // refined vertices the snap mask puts on an edge end
-  // Refined above the coded level from a geometry-only file: new vertices dropped because their
-  // grid edge spans a gap (longer than twice the median edge of its level; its midpoint lies off
-  // the surface). Not counting those the masks drop.
+  // Geometry-only file: vertices dropped because their grid edge spans a gap (longer than twice the
+  // median edge of its level; the butterfly's midpoint lies off the surface), new ones of a
+  // refinement above the coded level, and within it those whose details were not received, on
+  // a level where most such long-edge vertices were not (docs/FORMAT.md §2). Not counting those
+  // the masks drop.
   std::size_t gap_vertices = 0;
   std::vector<StageTime> stages;
 };

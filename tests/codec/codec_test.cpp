@@ -299,6 +299,41 @@ TEST(Codec, RefiningDropsTheNewVerticesOnEdgesThatSpanAGap) {
   EXPECT_GT(without_gaps->d2_psnr, with_gaps->d2_psnr + 3.0);
 }
 
+TEST(Codec, UncodedVerticesOnEdgesThatSpanAGapAreDroppedAtLowRates) {
+  // On the coded level itself: at 0.5 bpp most of the finest band's vertices on the edges across
+  // the crushed ears have no detail yet and sit at the butterfly's prediction, off the surface;
+  // they are dropped. At 4 bpp those vertices are coded and all are kept.
+  const std::optional<SurfelSet> bunny = sharedBunny();
+  if (!bunny) GTEST_SKIP() << "no shared data at " << SURFELWAVE_SHARED_DATA;
+  CompressOptions compress_options;
+  compress_options.level_offset = 0;  // level 5: 10242 vertices for 3485 surfels
+  compress_options.refine_hint = false;
+  DecompressReport report, kept_report;
+  DecompressOptions options;
+  compress_options.bits_per_surfel = 4.0;
+  Result<std::vector<uint8_t>> rich = compress(*bunny, compress_options);
+  ASSERT_TRUE(rich.ok()) << rich.status().toString();
+  ASSERT_TRUE(decompress(rich->data(), rich->size(), options, &report).ok());
+  EXPECT_EQ(report.level, 5);
+  EXPECT_EQ(report.gap_vertices, 0u);
+  compress_options.bits_per_surfel = 0.5;
+  Result<std::vector<uint8_t>> poor = compress(*bunny, compress_options);
+  ASSERT_TRUE(poor.ok()) << poor.status().toString();
+  Result<DecodedSurface> dropped = decompress(poor->data(), poor->size(), options, &report);
+  options.keep_gaps = true;
+  Result<DecodedSurface> kept = decompress(poor->data(), poor->size(), options, &kept_report);
+  ASSERT_TRUE(dropped.ok() && kept.ok());
+  EXPECT_EQ(report.level, 5);
+  EXPECT_GT(report.gap_vertices, 300u);
+  EXPECT_EQ(kept_report.gap_vertices, 0u);
+  EXPECT_EQ(dropped->surfels.size() + report.gap_vertices, kept->surfels.size());
+  Result<PointMetrics> with_gaps = pointMetrics(*bunny, kept->surfels);
+  Result<PointMetrics> without_gaps = pointMetrics(*bunny, dropped->surfels);
+  ASSERT_TRUE(with_gaps.ok() && without_gaps.ok());
+  EXPECT_GT(without_gaps->d2_psnr_test_to_ref, with_gaps->d2_psnr_test_to_ref + 1.0);
+  EXPECT_GT(without_gaps->d2_psnr, with_gaps->d2_psnr + 1.0);
+}
+
 TEST(Codec, DecodedSplatsFollowTheSurfaceWhereGridTrianglesSpanACrushedPart) {
   // The bunny's map crushes its ears: there the grid triangles join points across the ear, and
   // their normals stand across the surface. Fitted to the nearest decoded points (the default),
@@ -339,7 +374,7 @@ TEST(Codec, TheRefinementHintIsSetWhereTheRefinedSurfaceScoresLowerAndChangesNot
   const std::optional<SurfelSet> bunny = sharedBunny();
   if (!bunny) GTEST_SKIP() << "no shared data at " << SURFELWAVE_SHARED_DATA;
   CompressOptions options;
-  options.bits_per_surfel = 0.5;
+  options.bits_per_surfel = 1.0;
   CompressReport hinted_report, plain_report;
   Result<std::vector<uint8_t>> hinted = compress(*bunny, options, &hinted_report);
   options.refine_hint = false;
@@ -514,7 +549,7 @@ TEST(Codec, AFineHoleMaskIsDeferredBehindACoarseOne) {
   EXPECT_FALSE(prefix_report.hole_mask_deferred);
   EXPECT_GT(prefix_report.trimmed_vertices, 0u);
   EXPECT_NE(prefix_report.trimmed_vertices, report.trimmed_vertices);
-  EXPECT_EQ(prefix->surfels.size() + prefix_report.trimmed_vertices, vertices);
+  EXPECT_EQ(prefix->surfels.size() + prefix_report.trimmed_vertices + prefix_report.gap_vertices, vertices);
   const double criterion =
       options.trim_factor * *std::max_element(open.radius.begin(), open.radius.end()) / diagonal(open);
   EXPECT_LT(farthestDecoded(open, whole->surfels), criterion);
@@ -557,7 +592,7 @@ TEST(Codec, AHoleMaskTooDearForTheStreamsStartIsDeferredAlone) {
   EXPECT_TRUE(prefix_report.masks_cut);
   EXPECT_EQ(prefix_report.hole_mask_level, -1);
   EXPECT_EQ(prefix_report.trimmed_vertices, 0u);
-  EXPECT_EQ(prefix->surfels.size(), Icosphere::vertexCount(report.level));
+  EXPECT_EQ(prefix->surfels.size() + prefix_report.gap_vertices, Icosphere::vertexCount(report.level));
 }
 
 // E_RMS² · D2 MSE of the decoded file: what the automatic level minimises.
@@ -756,17 +791,16 @@ TEST(Codec, FittingTheVerticesToTheirCellsLowersD2) {
 }
 
 // The score is not unimodal in the level, so the search codes J − 2 even where J − 1 scores worse
-// than J: with a radian's cap crushed, the blob's J − 1 grid spans the cap with a few long edges
+// than J: with a cap of a radian or more crushed, the blob's J − 1 grid spans the cap with a few long edges
 // that J − 2's coarser grid does not try to follow (the bunny's ears at 0.17 bpp do the same).
 TEST(Codec, TheSearchFindsJMinus2WhereJMinus1LosesToJ) {
-  const std::vector<Eigen::Vector3d> map = crushedCapMap(blob(), 1.0);
-  for (std::size_t bytes : {112, 128}) {
+  for (const auto& [radians, bytes] : {std::pair<double, std::size_t>{1.0, 150}, {1.3, 220}}) {
     CompressOptions options;
     options.bytes = bytes;
     options.color = false;
     options.area_warp = 0.0;
     options.refine_hint = false;  // compared with fixed-level files, which never carry it
-    options.sphere = map;
+    options.sphere = crushedCapMap(blob(), radians);
     std::array<double, 3> key{};  // at offsets −2, −1, 0
     std::array<std::vector<uint8_t>, 3> fixed;
     for (int offset : {-2, -1, 0}) {
@@ -1035,15 +1069,16 @@ double framesScore(const std::vector<uint8_t>& file) {
 }
 
 TEST(Codec, TheAutomaticFramesAreTheOnesWhoseFileAndQuarterPrefixScoreLower) {
-  // Where the map crushes a cap, the x, y, z details win at some rates; on the radial map the
-  // local frames win. Both choices occur below, and each is the lower score's.
+  // On the radial map the local frames win; where the map crushes a cap, on the finer grid, the
+  // x, y, z details win at the highest rate. Both choices occur below, and each is the lower
+  // score's.
   int local_chosen = 0, xyz_chosen = 0;
   for (bool crushed : {false, true}) {
-    for (std::size_t bytes : {600, 1500, 4000}) {
+    for (std::size_t bytes : crushed ? std::vector<std::size_t>{1500, 4000, 12000} : std::vector<std::size_t>{600, 1500, 4000}) {
       CompressOptions options;
       options.bytes = bytes;
       options.color = false;
-      options.level_offset = 0;
+      options.level_offset = crushed ? 1 : 0;
       options.area_warp = 0.0;
       options.drop_outliers = false;  // the frames are chosen on the file without the mask
       if (crushed) options.sphere = crushedCapMap(blob());

@@ -116,7 +116,7 @@ TEST(OutlierMask, PrefixesAndOtherLevelsDecodeAndAWrongMaskLevelIsRefused) {
   EXPECT_EQ(holds.outlier_vertices, with.outlier_vertices);
   EXPECT_TRUE(before.masks_cut && inside.masks_cut);
   EXPECT_EQ(before.outlier_vertices + inside.outlier_vertices, 0u);
-  ASSERT_EQ(ending->surfels.size(), Icosphere::vertexCount(with.level));
+  ASSERT_EQ(ending->surfels.size() + before.gap_vertices, Icosphere::vertexCount(with.level));
   ASSERT_EQ(cut->surfels.size(), ending->surfels.size());
   for (std::size_t i = 0; i < cut->surfels.size(); ++i) ASSERT_EQ(cut->surfels.position[i], ending->surfels.position[i]) << i;
   DecompressReport shorter;
