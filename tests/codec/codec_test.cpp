@@ -271,6 +271,31 @@ std::optional<SurfelSet> sharedBunny() {
   return std::move(*bunny);
 }
 
+// A file decoded without and with its gap vertices (DecompressOptions::keep_gaps): the reports,
+// the kept output's size, and what dropping them gains in D2 (symmetric, and decoded → input).
+struct GapDrop {
+  DecompressReport dropped, kept;
+  std::size_t kept_surfels = 0;
+  double d2_gain_db = 0.0, test_to_ref_gain_db = 0.0;
+};
+GapDrop decodedWithAndWithoutGaps(const SurfelSet& input, const std::vector<uint8_t>& file, DecompressOptions options) {
+  GapDrop g;
+  Result<DecodedSurface> dropped = decompress(file.data(), file.size(), options, &g.dropped);
+  options.keep_gaps = true;
+  Result<DecodedSurface> kept = decompress(file.data(), file.size(), options, &g.kept);
+  EXPECT_TRUE(dropped.ok() && kept.ok());
+  if (!dropped.ok() || !kept.ok()) return g;
+  g.kept_surfels = kept->surfels.size();
+  EXPECT_EQ(g.kept.gap_vertices, 0u);
+  EXPECT_EQ(dropped->surfels.size() + g.dropped.gap_vertices, g.kept_surfels);
+  Result<PointMetrics> with_gaps = pointMetrics(input, kept->surfels), without_gaps = pointMetrics(input, dropped->surfels);
+  EXPECT_TRUE(with_gaps.ok() && without_gaps.ok());
+  if (!with_gaps.ok() || !without_gaps.ok()) return g;
+  g.d2_gain_db = without_gaps->d2_psnr - with_gaps->d2_psnr;
+  g.test_to_ref_gain_db = without_gaps->d2_psnr_test_to_ref - with_gaps->d2_psnr_test_to_ref;
+  return g;
+}
+
 TEST(Codec, RefiningDropsTheNewVerticesOnEdgesThatSpanAGap) {
   // The bunny's map crushes its ears: grid edges span them, and their new vertices lie off the
   // surface. Dropped, the decoded-to-input D2 rises by dB; kept (keep_gaps), all are there.
@@ -283,20 +308,11 @@ TEST(Codec, RefiningDropsTheNewVerticesOnEdgesThatSpanAGap) {
   ASSERT_TRUE(file.ok()) << file.status().toString();
   DecompressOptions options;
   options.level = 5;
-  DecompressReport dropped_report, kept_report;
-  Result<DecodedSurface> dropped = decompress(file->data(), file->size(), options, &dropped_report);
-  options.keep_gaps = true;
-  Result<DecodedSurface> kept = decompress(file->data(), file->size(), options, &kept_report);
-  ASSERT_TRUE(dropped.ok() && kept.ok());
-  EXPECT_EQ(kept_report.gap_vertices, 0u);
-  EXPECT_GT(dropped_report.gap_vertices, 100u);
-  EXPECT_LT(dropped_report.gap_vertices, kept->surfels.size() / 5);
-  EXPECT_EQ(dropped->surfels.size() + dropped_report.gap_vertices, kept->surfels.size());
-  Result<PointMetrics> with_gaps = pointMetrics(*bunny, kept->surfels);
-  Result<PointMetrics> without_gaps = pointMetrics(*bunny, dropped->surfels);
-  ASSERT_TRUE(with_gaps.ok() && without_gaps.ok());
-  EXPECT_GT(without_gaps->d2_psnr_test_to_ref, with_gaps->d2_psnr_test_to_ref + 3.0);
-  EXPECT_GT(without_gaps->d2_psnr, with_gaps->d2_psnr + 3.0);
+  const GapDrop gaps = decodedWithAndWithoutGaps(*bunny, *file, options);
+  EXPECT_GT(gaps.dropped.gap_vertices, 100u);
+  EXPECT_LT(gaps.dropped.gap_vertices, gaps.kept_surfels / 5);
+  EXPECT_GT(gaps.test_to_ref_gain_db, 3.0);
+  EXPECT_GT(gaps.d2_gain_db, 3.0);
 }
 
 TEST(Codec, UncodedVerticesOnEdgesThatSpanAGapAreDroppedAtLowRates) {
@@ -308,7 +324,7 @@ TEST(Codec, UncodedVerticesOnEdgesThatSpanAGapAreDroppedAtLowRates) {
   CompressOptions compress_options;
   compress_options.level_offset = 0;  // level 5: 10242 vertices for 3485 surfels
   compress_options.refine_hint = false;
-  DecompressReport report, kept_report;
+  DecompressReport report;
   DecompressOptions options;
   compress_options.bits_per_surfel = 4.0;
   Result<std::vector<uint8_t>> rich = compress(*bunny, compress_options);
@@ -319,19 +335,11 @@ TEST(Codec, UncodedVerticesOnEdgesThatSpanAGapAreDroppedAtLowRates) {
   compress_options.bits_per_surfel = 0.5;
   Result<std::vector<uint8_t>> poor = compress(*bunny, compress_options);
   ASSERT_TRUE(poor.ok()) << poor.status().toString();
-  Result<DecodedSurface> dropped = decompress(poor->data(), poor->size(), options, &report);
-  options.keep_gaps = true;
-  Result<DecodedSurface> kept = decompress(poor->data(), poor->size(), options, &kept_report);
-  ASSERT_TRUE(dropped.ok() && kept.ok());
-  EXPECT_EQ(report.level, 5);
-  EXPECT_GT(report.gap_vertices, 300u);
-  EXPECT_EQ(kept_report.gap_vertices, 0u);
-  EXPECT_EQ(dropped->surfels.size() + report.gap_vertices, kept->surfels.size());
-  Result<PointMetrics> with_gaps = pointMetrics(*bunny, kept->surfels);
-  Result<PointMetrics> without_gaps = pointMetrics(*bunny, dropped->surfels);
-  ASSERT_TRUE(with_gaps.ok() && without_gaps.ok());
-  EXPECT_GT(without_gaps->d2_psnr_test_to_ref, with_gaps->d2_psnr_test_to_ref + 1.0);
-  EXPECT_GT(without_gaps->d2_psnr, with_gaps->d2_psnr + 1.0);
+  const GapDrop gaps = decodedWithAndWithoutGaps(*bunny, *poor, options);
+  EXPECT_EQ(gaps.dropped.level, 5);
+  EXPECT_GT(gaps.dropped.gap_vertices, 300u);
+  EXPECT_GT(gaps.test_to_ref_gain_db, 1.0);
+  EXPECT_GT(gaps.d2_gain_db, 1.0);
 }
 
 TEST(Codec, DecodedSplatsFollowTheSurfaceWhereGridTrianglesSpanACrushedPart) {
