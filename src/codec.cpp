@@ -371,11 +371,13 @@ const DecompressOptions kPositionsOnly = [] {
 
 // The symmetric point-to-plane MSE between the input and the surface a file decodes to (at grid
 // `level`; −1: the file's own), with `normals` as pointMetrics takes them. On the decoded
-// surface's own normals (kOwn) it is what the frames choice compares.
+// surface's own normals (kOwn) it is what the frames choice compares. `keep_gaps`: as
+// DecompressOptions::keep_gaps (a split file's geometry, whose decoder drops no gap vertex).
 Result<double> surfaceError(const PointMetricsReference& input, const std::vector<uint8_t>& file,
-                            D2Normals normals = D2Normals::kOwn, int level = -1) {
+                            D2Normals normals = D2Normals::kOwn, int level = -1, bool keep_gaps = false) {
   DecompressOptions at_level;
   at_level.level = level;
+  at_level.keep_gaps = keep_gaps;
   at_level.mesh_splats = normals == D2Normals::kTransferred;  // the decoded normals are not used
   Result<DecodedSurface> decoded = decompress(file.data(), file.size(), at_level);
   if (!decoded.ok()) return decoded.status();
@@ -482,6 +484,9 @@ struct Prepared {
   std::vector<Eigen::Vector3d> unwarped;  // when map is area-warped: the map before the warp
   std::optional<PointMetricsReference> metrics;  // of `work`, for every D2 the encoder measures
   std::optional<MlsReference> mls;               // of `work`, for the E_RMS of the level search's scores
+  // The geometry-only files coded are a split-colour file's geometry trials: decode them keeping
+  // the gap vertices, as the split file's decoder puts them out (DecompressOptions::keep_gaps).
+  bool keep_gaps = false;
 };
 
 // The level search's score of a decoded surface (lower is better): 2 ln E_RMS + ln D2 MSE, the
@@ -519,6 +524,11 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
   header.scale = float((hi - lo).norm());
   const bool with_color = options.color && work.hasColors();
   const bool split = splitColour(options, work);
+  // Candidates are decoded as the file's decoder puts them out: a split file's geometry (or
+  // its trials, Prepared::keep_gaps) keeps the gap vertices.
+  const bool keep_gaps = split || prepared.keep_gaps;
+  DecompressOptions positions_only = kPositionsOnly;
+  positions_only.keep_gaps = keep_gaps;
   header.layout = uint8_t(kLayoutGeometry | (with_color && !split ? kLayoutColor : 0));
   header.color_weight = float(split ? 1.0 : options.color_weight);
   const int channels = header.channels();
@@ -865,13 +875,14 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
     auto score = [&](bool local_frames) -> Result<double> {
       transform(local_frames);
       const std::vector<uint8_t> file = codedFile(trial);
-      Result<double> whole = surfaceError(*prepared.metrics, file);
+      Result<double> whole = surfaceError(*prepared.metrics, file, D2Normals::kOwn, -1, keep_gaps);
       if (!whole.ok()) return whole.status();
       const std::size_t quarter = file.size() / 4;
       constexpr double kTiny = 1e-300;  // a perfect reconstruction (a constant-geometry test) has log −∞
       if (quarter < coded_header_bytes + maskBytes() + 2 * kZerotreeHeaderBytes + 16) return std::log(std::max(*whole, kTiny));
       Result<double> prefix =
-          surfaceError(*prepared.metrics, std::vector<uint8_t>(file.begin(), file.begin() + std::ptrdiff_t(quarter)));
+          surfaceError(*prepared.metrics, std::vector<uint8_t>(file.begin(), file.begin() + std::ptrdiff_t(quarter)),
+                       D2Normals::kOwn, -1, keep_gaps);
       if (!prefix.ok()) return prefix.status();
       return std::log(std::max(*whole, kTiny)) + std::log(std::max(*prefix, kTiny));
     };
@@ -920,7 +931,7 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
     return split ? d2 + options.color_importance * std::max(m->ref_to_test.y_mse, m->test_to_ref.y_mse) : d2;
   };
   auto distortionOf = [&](const std::vector<uint8_t>& candidate) -> Result<double> {
-    Result<DecodedSurface> decoded = decompress(candidate.data(), candidate.size(), kPositionsOnly);
+    Result<DecodedSurface> decoded = decompress(candidate.data(), candidate.size(), positions_only);
     if (!decoded.ok()) return decoded.status();
     return distortionOfSurface(decoded->surfels);
   };
@@ -965,7 +976,7 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
     if (!options.drop_outliers) return before;
     clock.begin("outlier mask", 0.95);
     const Candidate unmasked = describe();
-    Result<DecodedSurface> decoded = decompress(current.data(), current.size(), kPositionsOnly);
+    Result<DecodedSurface> decoded = decompress(current.data(), current.size(), positions_only);
     if (!decoded.ok()) return decoded.status();
     if (!addOutlierMask(decoded->surfels.position, current.size())) return before;
     if (before < 0.0) {
@@ -996,7 +1007,9 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
     if (!reference.ok()) return reference.status();
     auto errorOf = [&](const std::vector<uint8_t>& candidate) -> Result<double> {
       ++r.rate_search_steps;
-      Result<DecodedSurface> decoded = decompress(candidate.data(), candidate.size());
+      DecompressOptions as_put_out;
+      as_put_out.keep_gaps = keep_gaps;
+      Result<DecodedSurface> decoded = decompress(candidate.data(), candidate.size(), as_put_out);
       if (!decoded.ok()) return decoded.status();
       Result<MlsError> e = reference->against(decoded->surfels);
       if (!e.ok()) return e.status();
@@ -1137,6 +1150,13 @@ Result<LevelChoice> chooseLevel(Prepared& prepared, const CompressOptions& optio
   const SurfelSet& work = prepared.work;
   const std::size_t n = work.size();
   const bool split = splitColour(options, work);
+  // The trials are geometry-only: with split colour they are decoded as the split file's decoder
+  // puts its geometry out, keeping the gap vertices.
+  struct SearchGaps {
+    Prepared& prepared;
+    ~SearchGaps() { prepared.keep_gaps = false; }
+  } search_gaps{prepared};
+  prepared.keep_gaps = split;
   CompressOptions geometry = options;
   geometry.progress = nullptr;
   if (split) {
@@ -1162,7 +1182,7 @@ Result<LevelChoice> chooseLevel(Prepared& prepared, const CompressOptions& optio
     if (!file.ok()) return level == base ? file.status() : Status();
     ++r.level_trials;
     DecompressOptions as_put_out;
-    as_put_out.keep_gaps = split;  // as the split file's decoder, which drops no gap vertex
+    as_put_out.keep_gaps = prepared.keep_gaps;
     Result<DecodedSurface> decoded = decompress(file->data(), file->size(), as_put_out);
     if (!decoded.ok()) return decoded.status();
     Result<double> score = surfaceScore(prepared, decoded->surfels, options.optimize);
@@ -1352,7 +1372,7 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
     r.area_spread_after = warp_report.density_spread_after;
   }
 
-  Prepared prepared{std::move(work), lo, hi, std::move(*map), std::move(unwarped), std::nullopt, std::nullopt};
+  Prepared prepared{std::move(work), lo, hi, std::move(*map), std::move(unwarped), std::nullopt, std::nullopt, false};
   Result<PointMetricsReference> metrics = PointMetricsReference::prepare(prepared.work);
   if (!metrics.ok()) return metrics.status();
   prepared.metrics = std::move(*metrics);
