@@ -85,8 +85,12 @@ constexpr std::size_t kBlock = 512;
 // Points per block of the stress loop: its per-point arrays stay within the L1 cache.
 constexpr std::size_t kStressBlock = 256;
 // Loops over fewer items run on one thread: on a shared machine a thread that waits for a
-// descheduled sibling at every barrier costs more than the work.
+// descheduled sibling at every barrier costs more than the work. The light loops (a few
+// neighbours per item: the CG products and dot products, the penalty terms) wait for more: on
+// the bunny's 4,507-surfel subset their barriers cost more than they saved even on an idle
+// machine, and under load its relaxation took 4 to 5 times as long as alone.
 constexpr std::size_t kParallelMin = 2048;
+constexpr std::size_t kParallelMinLight = 16384;
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
 // Tuning (chosen on the shared models; see the opening comment).
@@ -149,7 +153,7 @@ class BlockSum {
   double operator()(std::size_t n, F&& f) {
     const std::size_t blocks = (n + kBlock - 1) / kBlock;
     if (partial_.size() < blocks) partial_.resize(blocks);
-#pragma omp parallel for schedule(static) if (n >= kParallelMin)
+#pragma omp parallel for schedule(static) if (n >= kParallelMinLight)
     for (std::size_t b = 0; b < blocks; ++b) {
       double s = 0.0;
       const std::size_t end = std::min(n, (b + 1) * kBlock);
@@ -640,7 +644,7 @@ class Objective {
   const std::vector<uint32_t>& touched() const { return touched_; }
   // q of every touched surfel at x, into q (size N; other entries untouched).
   void conformalities(const SpherePoints& x, std::vector<double>& q) const {
-#pragma omp parallel for schedule(static) if (touched_.size() >= kParallelMin)
+#pragma omp parallel for schedule(static) if (touched_.size() >= kParallelMinLight)
     for (std::size_t k = 0; k < touched_.size(); ++k) q[touched_[k]] = conformalityAt(maps_, x, touched_[k]);
   }
   bool barrier() const { return penalty_ == Penalty::kBarrier; }
@@ -671,7 +675,7 @@ class Objective {
     const double inv_n = 1.0 / static_cast<double>(n_);
     // Penalty over the touched surfels.
     double min_q = kInf;
-#pragma omp parallel for schedule(static) reduction(min : min_q) if (touched_.size() >= kParallelMin)
+#pragma omp parallel for schedule(static) reduction(min : min_q) if (touched_.size() >= kParallelMinLight)
     for (std::size_t k = 0; k < touched_.size(); ++k) {
       const uint32_t i = touched_[k];
       Vec3 m1, m2;
@@ -823,7 +827,7 @@ class Objective {
     precond->resize(free_.size());
     coupled_.resize(free_.size());
     stress_block_.resize(free_.size());
-#pragma omp parallel for schedule(static) if (free_.size() >= kParallelMin)
+#pragma omp parallel for schedule(static) if (free_.size() >= kParallelMinLight)
     for (std::size_t k = 0; k < free_.size(); ++k) {
       const uint32_t j = free_[k];
       Vec3 gj = Vec3::Zero();
@@ -909,7 +913,7 @@ class Objective {
   void hessianTimes(const std::vector<Vec3>& v, std::vector<Vec3>& out) {
     const SurfelGraph& g = *maps_.graph;
     const SpherePoints& x = *last_x_;
-#pragma omp parallel for schedule(static) if (curved_.size() >= kParallelMin)
+#pragma omp parallel for schedule(static) if (curved_.size() >= kParallelMinLight)
     for (std::size_t k = 0; k < curved_.size(); ++k) {
       const uint32_t i = curved_[k];
       // ∇q_i · v = ∂q/∂x_i · v_i + ∂q/∂m1 · Σ_j ã_j,1 v_j + ∂q/∂m2 · Σ_j ã_j,2 v_j.
@@ -925,7 +929,7 @@ class Objective {
       sdot_[i] = curv_[i] * s;
     }
     out.resize(free_.size());
-#pragma omp parallel for schedule(static) if (free_.size() >= kParallelMin)
+#pragma omp parallel for schedule(static) if (free_.size() >= kParallelMinLight)
     for (std::size_t k = 0; k < free_.size(); ++k) {
       const uint32_t j = free_[k];
       Vec3 r = stress_block_[k] * v[k];
