@@ -100,15 +100,18 @@ void quantiseKlt(const Klt& klt, ContainerHeader& header) {
 // level spans a gap (decompress without a snap mask).
 constexpr double kGapFactor = 2.0;
 
-// kGapFactor × the median length (columns 0–2) of the level-j edges that `stencils` subdivide:
-// a longer edge spans a part the map crushed or a hole, and its butterfly midpoint lies off the
-// surface. Infinite on a degenerate grid (no edge is a gap). `length` is scratch.
-double gapLength(std::span<const OddVertexStencil> stencils, const Eigen::MatrixXd& signal, std::vector<double>& length) {
+// The lengths (columns 0–2) of the level-j edges that `stencils` subdivide, in stencil order, and
+// kGapFactor × their median: a longer edge spans a part the map crushed or a hole, and its
+// butterfly midpoint lies off the surface. Infinite on a degenerate grid (no edge is a gap).
+// `sorted` is scratch.
+double gapLength(std::span<const OddVertexStencil> stencils, const Eigen::MatrixXd& signal, std::vector<double>& length,
+                 std::vector<double>& sorted) {
   length.resize(stencils.size());
   for (std::size_t k = 0; k < stencils.size(); ++k)
     length[k] = (signal.block<1, 3>(stencils[k].v0, 0) - signal.block<1, 3>(stencils[k].v1, 0)).norm();
-  std::nth_element(length.begin(), length.begin() + std::ptrdiff_t(length.size() / 2), length.end());
-  const double median = length[length.size() / 2];
+  sorted = length;
+  std::nth_element(sorted.begin(), sorted.begin() + std::ptrdiff_t(sorted.size() / 2), sorted.end());
+  const double median = sorted[sorted.size() / 2];
   return median > 0.0 ? kGapFactor * median : std::numeric_limits<double>::infinity();
 }
 
@@ -122,16 +125,16 @@ double gapLength(std::span<const OddVertexStencil> stencils, const Eigen::Matrix
 void butterflyRefine(const Icosphere& sphere, int from, Eigen::MatrixXd& signal, const std::vector<uint8_t>& snapped = {},
                      std::vector<uint8_t>* gaps = nullptr) {
   if (gaps) gaps->resize(Icosphere::vertexCount(sphere.level()), 0);
-  std::vector<double> length;
+  std::vector<double> length, sorted;
   for (int j = from; j < sphere.level(); ++j) {
     const std::span<const OddVertexStencil> stencils = sphere.stencils(j);
     const Eigen::Index first = Eigen::Index(Icosphere::vertexCount(j));
-    const double longest = gaps ? gapLength(stencils, signal, length) : std::numeric_limits<double>::infinity();
+    const double longest = gaps ? gapLength(stencils, signal, length, sorted) : std::numeric_limits<double>::infinity();
 #pragma omp parallel for schedule(static)
     for (std::ptrdiff_t k = 0; k < std::ptrdiff_t(stencils.size()); ++k) {
       const OddVertexStencil& s = stencils[std::size_t(k)];
       const std::size_t v = std::size_t(first + k);
-      const bool gap = gaps && (signal.block<1, 3>(s.v0, 0) - signal.block<1, 3>(s.v1, 0)).norm() > longest;
+      const bool gap = gaps && length[std::size_t(k)] > longest;
       if (gap) (*gaps)[v] = 1;
       if ((v < snapped.size() && snapped[v]) || gap)
         signal.row(first + k) = signal.row(s.v0);
@@ -154,17 +157,16 @@ void butterflyRefine(const Icosphere& sphere, int from, Eigen::MatrixXd& signal,
 std::vector<uint8_t> uncodedGaps(const Icosphere& sphere, int to, const std::vector<uint8_t>& uncoded,
                                  const Eigen::MatrixXd& signal) {
   std::vector<uint8_t> gaps(Icosphere::vertexCount(to), 0);
-  std::vector<double> length;
+  std::vector<double> length, sorted;
   std::vector<std::size_t> long_uncoded;
   for (int j = 0; j < to; ++j) {
     const std::span<const OddVertexStencil> stencils = sphere.stencils(j);
     const std::size_t first = Icosphere::vertexCount(j);
-    const double longest = gapLength(stencils, signal, length);
+    const double longest = gapLength(stencils, signal, length, sorted);
     std::size_t long_edges = 0;
     long_uncoded.clear();
     for (std::size_t k = 0; k < stencils.size(); ++k) {
-      const OddVertexStencil& s = stencils[k];
-      if ((signal.block<1, 3>(s.v0, 0) - signal.block<1, 3>(s.v1, 0)).norm() <= longest) continue;
+      if (length[k] <= longest) continue;
       ++long_edges;
       if (uncoded[first + k]) long_uncoded.push_back(first + k);
     }
@@ -369,17 +371,13 @@ const DecompressOptions kPositionsOnly = [] {
   return o;
 }();
 
-// The symmetric point-to-plane MSE between the input and the surface a file decodes to (at grid
-// `level`; −1: the file's own), with `normals` as pointMetrics takes them. On the decoded
-// surface's own normals (kOwn) it is what the frames choice compares. `keep_gaps`: as
-// DecompressOptions::keep_gaps (a split file's geometry, whose decoder drops no gap vertex).
-Result<double> surfaceError(const PointMetricsReference& input, const std::vector<uint8_t>& file,
-                            D2Normals normals = D2Normals::kOwn, int level = -1, bool keep_gaps = false) {
-  DecompressOptions at_level;
-  at_level.level = level;
-  at_level.keep_gaps = keep_gaps;
-  at_level.mesh_splats = normals == D2Normals::kTransferred;  // the decoded normals are not used
-  Result<DecodedSurface> decoded = decompress(file.data(), file.size(), at_level);
+// The symmetric point-to-plane MSE between the input and the surface a file decodes to with
+// `decode`, with `normals` as pointMetrics takes them. On the decoded surface's own normals
+// (kOwn) it is what the frames choice compares.
+Result<double> surfaceError(const PointMetricsReference& input, const std::vector<uint8_t>& file, D2Normals normals,
+                            DecompressOptions decode = {}) {
+  decode.mesh_splats = normals == D2Normals::kTransferred;  // the decoded normals are not used
+  Result<DecodedSurface> decoded = decompress(file.data(), file.size(), decode);
   if (!decoded.ok()) return decoded.status();
   Result<PointMetrics> m = input.against(decoded->surfels, normals);
   if (!m.ok()) return m.status();
@@ -484,9 +482,6 @@ struct Prepared {
   std::vector<Eigen::Vector3d> unwarped;  // when map is area-warped: the map before the warp
   std::optional<PointMetricsReference> metrics;  // of `work`, for every D2 the encoder measures
   std::optional<MlsReference> mls;               // of `work`, for the E_RMS of the level search's scores
-  // The geometry-only files coded are a split-colour file's geometry trials: decode them keeping
-  // the gap vertices, as the split file's decoder puts them out (DecompressOptions::keep_gaps).
-  bool keep_gaps = false;
 };
 
 // The level search's score of a decoded surface (lower is better): 2 ln E_RMS + ln D2 MSE, the
@@ -509,9 +504,10 @@ Result<double> surfaceScore(Prepared& prepared, const SurfelSet& decoded, Optimi
 }
 
 // The file on the level-`level` grid: every stage from the resampling on. `r` keeps what the
-// earlier stages reported.
+// earlier stages reported. `split_geometry_trial`: the options code the geometry alone as a trial
+// of a split-colour file's level search, and its candidates are decoded as that file's geometry.
 Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, const CompressOptions& options,
-                                          CompressReport& r, StageClock& clock) {
+                                          CompressReport& r, StageClock& clock, bool split_geometry_trial = false) {
   const SurfelSet& work = prepared.work;
   const std::size_t n = work.size();
   const Eigen::Vector3d &lo = prepared.lo, &hi = prepared.hi;
@@ -525,10 +521,11 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
   const bool with_color = options.color && work.hasColors();
   const bool split = splitColour(options, work);
   // Candidates are decoded as the file's decoder puts them out: a split file's geometry (or
-  // its trials, Prepared::keep_gaps) keeps the gap vertices.
-  const bool keep_gaps = split || prepared.keep_gaps;
+  // its trials) keeps the gap vertices.
+  DecompressOptions as_put_out;
+  as_put_out.keep_gaps = split || split_geometry_trial;
   DecompressOptions positions_only = kPositionsOnly;
-  positions_only.keep_gaps = keep_gaps;
+  positions_only.keep_gaps = as_put_out.keep_gaps;
   header.layout = uint8_t(kLayoutGeometry | (with_color && !split ? kLayoutColor : 0));
   header.color_weight = float(split ? 1.0 : options.color_weight);
   const int channels = header.channels();
@@ -875,14 +872,14 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
     auto score = [&](bool local_frames) -> Result<double> {
       transform(local_frames);
       const std::vector<uint8_t> file = codedFile(trial);
-      Result<double> whole = surfaceError(*prepared.metrics, file, D2Normals::kOwn, -1, keep_gaps);
+      Result<double> whole = surfaceError(*prepared.metrics, file, D2Normals::kOwn, as_put_out);
       if (!whole.ok()) return whole.status();
       const std::size_t quarter = file.size() / 4;
       constexpr double kTiny = 1e-300;  // a perfect reconstruction (a constant-geometry test) has log −∞
       if (quarter < coded_header_bytes + maskBytes() + 2 * kZerotreeHeaderBytes + 16) return std::log(std::max(*whole, kTiny));
       Result<double> prefix =
           surfaceError(*prepared.metrics, std::vector<uint8_t>(file.begin(), file.begin() + std::ptrdiff_t(quarter)),
-                       D2Normals::kOwn, -1, keep_gaps);
+                       D2Normals::kOwn, as_put_out);
       if (!prefix.ok()) return prefix.status();
       return std::log(std::max(*whole, kTiny)) + std::log(std::max(*prefix, kTiny));
     };
@@ -1007,8 +1004,6 @@ Result<std::vector<uint8_t>> encodeOnGrid(const Prepared& prepared, int level, c
     if (!reference.ok()) return reference.status();
     auto errorOf = [&](const std::vector<uint8_t>& candidate) -> Result<double> {
       ++r.rate_search_steps;
-      DecompressOptions as_put_out;
-      as_put_out.keep_gaps = keep_gaps;
       Result<DecodedSurface> decoded = decompress(candidate.data(), candidate.size(), as_put_out);
       if (!decoded.ok()) return decoded.status();
       Result<MlsError> e = reference->against(decoded->surfels);
@@ -1152,11 +1147,8 @@ Result<LevelChoice> chooseLevel(Prepared& prepared, const CompressOptions& optio
   const bool split = splitColour(options, work);
   // The trials are geometry-only: with split colour they are decoded as the split file's decoder
   // puts its geometry out, keeping the gap vertices.
-  struct SearchGaps {
-    Prepared& prepared;
-    ~SearchGaps() { prepared.keep_gaps = false; }
-  } search_gaps{prepared};
-  prepared.keep_gaps = split;
+  DecompressOptions as_put_out;
+  as_put_out.keep_gaps = split;
   CompressOptions geometry = options;
   geometry.progress = nullptr;
   if (split) {
@@ -1178,11 +1170,9 @@ Result<LevelChoice> chooseLevel(Prepared& prepared, const CompressOptions& optio
     CompressReport report = r;
     report.stages.clear();
     StageClock trial_clock(report.stages, nullptr);
-    Result<std::vector<uint8_t>> file = encodeOnGrid(prepared, level, geometry, report, trial_clock);
+    Result<std::vector<uint8_t>> file = encodeOnGrid(prepared, level, geometry, report, trial_clock, split);
     if (!file.ok()) return level == base ? file.status() : Status();
     ++r.level_trials;
-    DecompressOptions as_put_out;
-    as_put_out.keep_gaps = prepared.keep_gaps;
     Result<DecodedSurface> decoded = decompress(file->data(), file->size(), as_put_out);
     if (!decoded.ok()) return decoded.status();
     Result<double> score = surfaceScore(prepared, decoded->surfels, options.optimize);
@@ -1372,7 +1362,7 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
     r.area_spread_after = warp_report.density_spread_after;
   }
 
-  Prepared prepared{std::move(work), lo, hi, std::move(*map), std::move(unwarped), std::nullopt, std::nullopt, false};
+  Prepared prepared{std::move(work), lo, hi, std::move(*map), std::move(unwarped), std::nullopt, std::nullopt};
   Result<PointMetricsReference> metrics = PointMetricsReference::prepare(prepared.work);
   if (!metrics.ok()) return metrics.status();
   prepared.metrics = std::move(*metrics);
@@ -1507,7 +1497,9 @@ Result<std::vector<uint8_t>> compress(const SurfelSet& surfels, const CompressOp
     clock.begin("geometry check", 0.98);
     Result<double> decoded_d2 = surfaceError(*prepared.metrics, *file, D2Normals::kTransferred);
     if (!decoded_d2.ok()) return decoded_d2.status();
-    Result<double> grid_d2 = surfaceError(*prepared.metrics, *file, D2Normals::kTransferred, level);
+    DecompressOptions at_geometry_level;
+    at_geometry_level.level = level;
+    Result<double> grid_d2 = surfaceError(*prepared.metrics, *file, D2Normals::kTransferred, at_geometry_level);
     if (!grid_d2.ok()) return grid_d2.status();
     constexpr double kTiny = 1e-300;  // a perfect grid (a constant-geometry test) does not divide by 0
     r.geometry_d2_loss_db = 10.0 * std::log10(std::max(*decoded_d2, kTiny) / std::max(*grid_d2, kTiny));
