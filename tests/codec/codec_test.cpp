@@ -945,6 +945,43 @@ TEST(Codec, TheLevelThatJPlusOneBeatIsScoredRefinedToo) {
     EXPECT_LT(automatic_key, searchScore(*lion, *out, options.optimize) + kLevelSearchStep * 6);
 }
 
+// Optimising one measure alone, J + 1 is coded on both maps. Scored by E_RMS, the shared
+// max-planck (25,445 surfels, J = 6) at 190 bytes took the area warp on J, lost with it on J + 1
+// and kept level 5 refined; J + 1 on the map as it is scores lower than both.
+TEST(Codec, OptimizingOneMeasureCodesJPlusOneOnBothMaps) {
+  const std::string path = std::string(SURFELWAVE_SHARED_DATA) + "/max-planck/maxplanck.ply";
+  if (!std::filesystem::exists(path)) GTEST_SKIP() << "no shared data at " << path;
+  Result<SurfelSet> head = loadSurfels(path);
+  ASSERT_TRUE(head.ok()) << head.status().toString();
+  CompressOptions options;
+  options.bytes = 190;
+  options.optimize = Optimize::kErms;
+  Result<SphereMap> map = mapToSphere(*head, options.mapping);
+  ASSERT_TRUE(map.ok()) << map.status().toString();
+  options.sphere = map->sphere;
+  CompressReport report;
+  Result<std::vector<uint8_t>> automatic = compress(*head, options, &report);
+  ASSERT_TRUE(automatic.ok()) << automatic.status().toString();
+  EXPECT_EQ(report.level, 7);
+  EXPECT_FALSE(report.area_warp_used);
+  const double automatic_key = searchScore(*head, decoded(*automatic).surfels, options.optimize) + kLevelSearchStep * 7;
+  options.level_offset = 1;
+  CompressReport warped_report;
+  Result<std::vector<uint8_t>> warped = compress(*head, options, &warped_report);
+  ASSERT_TRUE(warped.ok());
+  EXPECT_TRUE(warped_report.area_warp_used);
+  EXPECT_LT(automatic_key, searchScore(*head, decoded(*warped).surfels, options.optimize) + kLevelSearchStep * 7);
+  options.level_offset = -1;  // the old search's choice, level 5 refined on the map as it is
+  options.area_warp = 0.0;
+  Result<std::vector<uint8_t>> coarser = compress(*head, options);
+  ASSERT_TRUE(coarser.ok());
+  DecompressOptions refined;
+  refined.level = 6;
+  Result<DecodedSurface> coarser_refined = decompress(coarser->data(), coarser->size(), refined);
+  ASSERT_TRUE(coarser_refined.ok());
+  EXPECT_LT(automatic_key, searchScore(*head, coarser_refined->surfels, options.optimize) + kLevelSearchStep * 5);
+}
+
 // 2000 surfels: J = 4 and J + 1 (10242 vertices) is within 8 per surfel. J + 1 is tried only when
 // J beat J − 1 and J − 2; the file is the best of the levels tried. (On this smooth blob J beats
 // the coarser levels at both rates, so the branch where a coarser grid wins is not exercised here.)
