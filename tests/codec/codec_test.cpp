@@ -259,17 +259,20 @@ TEST(Codec, GeometryOnlyAndRefinedOutput) {
   EXPECT_EQ(report.gap_vertices, 0u);
 }
 
-// The shared bunny.off (3485 surfels), whose map crushes the ears; nullopt without the shared data.
-std::optional<SurfelSet> sharedBunny() {
-  const std::string path = std::string(SURFELWAVE_SHARED_DATA) + "/bunny/bunny.off";
+// A shared model (`relative` under the shared data folder) as surfels; nullopt without the shared data.
+std::optional<SurfelSet> sharedModel(const std::string& relative) {
+  const std::string path = std::string(SURFELWAVE_SHARED_DATA) + "/" + relative;
   if (!std::filesystem::exists(path)) return std::nullopt;
-  Result<SurfelSet> bunny = loadSurfels(path);
-  if (!bunny.ok()) {
-    ADD_FAILURE() << bunny.status().toString();
+  Result<SurfelSet> model = loadSurfels(path);
+  if (!model.ok()) {
+    ADD_FAILURE() << model.status().toString();
     return std::nullopt;
   }
-  return std::move(*bunny);
+  return std::move(*model);
 }
+
+// The shared bunny.off (3485 surfels), whose map crushes the ears.
+std::optional<SurfelSet> sharedBunny() { return sharedModel("bunny/bunny.off"); }
 
 // A file decoded without and with its gap vertices (DecompressOptions::keep_gaps): the reports,
 // the kept output's size, and what dropping them gains in D2 (symmetric, and decoded → input).
@@ -920,10 +923,8 @@ TEST(Codec, ARefinedCoarserWinnerHasTriedBothMaps) {
 // level 6 before, where level 5 refined scores better: its key is below J + 1's, decoded at its
 // level or refined.
 TEST(Codec, TheLevelThatJPlusOneBeatIsScoredRefinedToo) {
-  const std::string path = std::string(SURFELWAVE_SHARED_DATA) + "/lion/lion.off";
-  if (!std::filesystem::exists(path)) GTEST_SKIP() << "no shared data at " << path;
-  Result<SurfelSet> lion = loadSurfels(path);
-  ASSERT_TRUE(lion.ok()) << lion.status().toString();
+  const std::optional<SurfelSet> lion = sharedModel("lion/lion.off");
+  if (!lion) GTEST_SKIP() << "no shared data at " << SURFELWAVE_SHARED_DATA;
   CompressOptions options;
   options.bytes = 2089;
   options.optimize = Optimize::kErms;
@@ -949,10 +950,8 @@ TEST(Codec, TheLevelThatJPlusOneBeatIsScoredRefinedToo) {
 // max-planck (25,445 surfels, J = 6) at 190 bytes took the area warp on J, lost with it on J + 1
 // and kept level 5 refined; J + 1 on the map as it is scores lower than both.
 TEST(Codec, OptimizingOneMeasureCodesJPlusOneOnBothMaps) {
-  const std::string path = std::string(SURFELWAVE_SHARED_DATA) + "/max-planck/maxplanck.ply";
-  if (!std::filesystem::exists(path)) GTEST_SKIP() << "no shared data at " << path;
-  Result<SurfelSet> head = loadSurfels(path);
-  ASSERT_TRUE(head.ok()) << head.status().toString();
+  const std::optional<SurfelSet> head = sharedModel("max-planck/maxplanck.ply");
+  if (!head) GTEST_SKIP() << "no shared data at " << SURFELWAVE_SHARED_DATA;
   CompressOptions options;
   options.bytes = 190;
   options.optimize = Optimize::kErms;
