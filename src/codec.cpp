@@ -1267,8 +1267,8 @@ Result<LevelChoice> chooseLevel(Prepared& prepared, const CompressOptions& optio
   }
   // The warp was judged on the J grid: on a coarser level that won, coded or refined (by the
   // keys so far; the winner's own hint is scored later), the other map may be the better (the
-  // armadillo at 1 bpp scored by E_RMS: level 4 refined, on the other map). Not on J + 1, whose
-  // trial is the dearest: 3 s of the bunny's search.
+  // armadillo at 1 bpp scored by E_RMS: level 4 refined, on the other map). J + 1, whose trial is
+  // the dearest (3 s of the bunny's search), only when optimising one measure (above).
   auto tryMap = [&](int level, bool warped) -> Status {
     if (std::find(tried.begin(), tried.end(), std::pair{level, warped}) != tried.end()) return Status();
     return r.area_warp_used == warped ? trial(level) : tryOtherMap(level);
