@@ -24,11 +24,15 @@ namespace surfelwave {
 struct ReferenceSet {
   std::vector<uint32_t> indices;  // n
   std::vector<float> distances;   // n × N, row-major, input units
+  std::size_t guessed = 0;        // references whose row was run beside the one before (selectReferences)
   std::size_t surfelCount() const { return indices.empty() ? 0 : distances.size() / indices.size(); }
   const float* row(std::size_t t) const { return distances.data() + t * surfelCount(); }
 };
-// Cost: n Dijkstra runs (sequential, since each source depends on the previous rows).
-Result<ReferenceSet> selectReferences(const SurfelGraph& graph, std::size_t n);
+// Cost: n Dijkstra runs, each source depending on the previous rows. With the surfels' positions
+// (`positions`, one per graph vertex), two threads run most of them two at a time (a guess at the
+// next source beside each run); the result is the same.
+Result<ReferenceSet> selectReferences(const SurfelGraph& graph, std::size_t n,
+                                      std::span<const Eigen::Vector3d> positions = {});
 
 // Points on the unit sphere, one per surfel.
 using SpherePoints = std::vector<Eigen::Vector3d>;

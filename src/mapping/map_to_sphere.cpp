@@ -41,7 +41,7 @@ Result<SphereMap> mapToSphere(const SurfelSet& surfels, const MappingOptions& op
     r.topology = surfelTopology(surfels, *graph);
   }
   clock.begin("references", 0.02);
-  Result<ReferenceSet> refs = selectReferences(*graph, std::min(options.references, surfels.size()));
+  Result<ReferenceSet> refs = selectReferences(*graph, std::min(options.references, surfels.size()), surfels.position);
   if (!refs.ok()) return refs.status();
   r.references = refs->indices.size();
 

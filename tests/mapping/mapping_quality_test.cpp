@@ -1,10 +1,10 @@
 #include <gtest/gtest.h>
-
 #include <omp.h>
 
 #include <cmath>
 
 #include "prep/analytic_samples.h"
+#include "surfelwave/generate.h"
 #include "surfelwave/mapping.h"
 
 namespace surfelwave {
@@ -38,6 +38,32 @@ TEST(References, FarthestPointSamplingOnAGridPicksCornersAndKeepsTheRows) {
   }
   EXPECT_FALSE(selectReferences(*g, 0).ok());
   EXPECT_FALSE(selectReferences(*g, 122).ok());
+}
+
+// With positions and two threads most runs go two at a time (a guess at the next reference
+// beside each); the references and rows are the plain sequence's, bit for bit, on one thread too.
+TEST(References, RunsBesideAGuessGiveThePlainSequence) {
+  Result<Mesh> mesh = generateMesh("blob", 64);
+  ASSERT_TRUE(mesh.ok());
+  Result<SurfelSet> s = surfelize(*mesh, {.count = 3000, .seed = 3});
+  ASSERT_TRUE(s.ok());
+  Result<SurfelGraph> g = buildSurfelGraph(*s);
+  ASSERT_TRUE(g.ok());
+  Result<ReferenceSet> plain = selectReferences(*g, 40);
+  ASSERT_TRUE(plain.ok());
+  EXPECT_EQ(plain->guessed, 0u);
+  const int threads = omp_get_max_threads();
+  for (int t : {2, 1}) {
+    omp_set_num_threads(t);
+    Result<ReferenceSet> guessed = selectReferences(*g, 40, s->position);
+    ASSERT_TRUE(guessed.ok());
+    EXPECT_EQ(guessed->indices, plain->indices) << t;
+    EXPECT_TRUE(guessed->distances == plain->distances) << t;
+    if (t == 1) EXPECT_EQ(guessed->guessed, 0u);
+    if (t == 2) EXPECT_GT(guessed->guessed, 10u);
+  }
+  omp_set_num_threads(threads);
+  EXPECT_FALSE(selectReferences(*g, 40, std::span(s->position).first(10)).ok());
 }
 
 TEST(MappingError, IdentityMapOfTheSphereShowsOnlyTheGraphError) {
