@@ -514,7 +514,8 @@ py::tuple pyCompress(py::object surfels, py::object positions, py::object normal
 }
 
 py::tuple pyDecompress(py::buffer data, std::optional<std::size_t> max_bytes, std::optional<int> level,
-                       bool keep_outliers, bool keep_gaps, bool mesh_splats, std::optional<int> threads) {
+                       bool keep_outliers, bool keep_gaps, bool mesh_splats, std::optional<std::size_t> max_surfels,
+                       std::optional<int> threads) {
   checkThreads(threads);
   const auto start = std::chrono::steady_clock::now();
   const py::buffer_info info = data.request();
@@ -530,6 +531,10 @@ py::tuple pyDecompress(py::buffer data, std::optional<std::size_t> max_bytes, st
   if (level) {
     if (*level < 0) throw py::value_error("level: must be non-negative");
     options.level = *level;
+  }
+  if (max_surfels) {
+    if (*max_surfels == 0) throw py::value_error("max_surfels: must be positive");
+    options.max_surfels = *max_surfels;
   }
   options.keep_outliers = keep_outliers;
   options.keep_gaps = keep_gaps;
@@ -892,8 +897,9 @@ Raises surfelwave.Error: invalid_argument (fewer than 32 surfels), disconnected,
 Cost: dominated by the spherical map, O(refs * N log N); seconds for 10^4 surfels.)");
 
   m.def("decompress", &pyDecompress, "data"_a, py::kw_only(), "max_bytes"_a = py::none(), "level"_a = py::none(),
-        "keep_outliers"_a = false, "keep_gaps"_a = false, "mesh_splats"_a = false, "threads"_a = py::none(),
-        R"(decompress(data, *, max_bytes=None, level=None, keep_outliers=False, keep_gaps=False, mesh_splats=False, threads=None) -> (dict, dict)
+        "keep_outliers"_a = false, "keep_gaps"_a = false, "mesh_splats"_a = false, "max_surfels"_a = py::none(),
+        "threads"_a = py::none(),
+        R"(decompress(data, *, max_bytes=None, level=None, keep_outliers=False, keep_gaps=False, mesh_splats=False, max_surfels=None, threads=None) -> (dict, dict)
 
 Decodes a .sfw stream or any prefix of one (max_bytes: decode only that many bytes; a shorter prefix
 gives a coarser surface). Gives one surfel per kept grid vertex: positions, normals, radii, colors if
@@ -906,7 +912,9 @@ and radii are at most the distance to the sixth nearest; mesh_splats=True takes 
 alone. The report has the keys of
 `decompress --json` (surfels_out, surfels_in, coded_level, level, bytes_read, truncated, masks_cut,
 complete, planes_completed, trimmed_vertices, hole_mask_level, hole_mask_deferred, outlier_vertices, snapped_vertices, gap_vertices, stages, ms). Memory-safe on any bytes: a damaged stream raises
-surfelwave.Error (corrupt_stream, truncated, newer_version, ...). Cost: O(grid vertices).)");
+surfelwave.Error (corrupt_stream, truncated, newer_version, ...). Cost: O(grid vertices); the header
+sets them, up to 10,485,762 (level 10): max_surfels refuses (count_too_large) a file whose grids have
+more vertices, before building them.)");
 
   m.def("error", &pyError, "reference"_a, "test"_a, py::kw_only(), "peak"_a = py::none(), "own_normals"_a = false,
         "per_point"_a = false, "threads"_a = py::none(),

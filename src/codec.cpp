@@ -1543,6 +1543,25 @@ Result<DecodedSurface> decompress(const uint8_t* data, std::size_t size, const D
   r.truncated = view->truncated;
   r.bytes_read = view->header_size + view->stream_available;
   const int channels = header.channels();
+  const bool split = (header.flags & kFlagSplitColor) != 0;
+  const int color_level = split ? header.color_level : coded_level;
+  const int level = options.level >= 0 ? options.level
+                    : std::min(std::max(coded_level, color_level) + ((header.flags & kFlagRefine) ? 1 : 0), kMaxLevel);
+  if (level > kMaxLevel)
+    return Status(ErrorCode::kInvalidArgument, "decompress: level " + std::to_string(level) + " exceeds " +
+                                                   std::to_string(kMaxLevel));
+  // The header alone sets the work (a level-10 grid: 10.5M vertices, seconds and gigabytes), so
+  // every grid is held to the caller's limit before it is built.
+  auto withinLimit = [&](int grid_level, const std::string& what) -> Status {
+    const std::size_t vertices = Icosphere::vertexCount(grid_level);
+    if (vertices <= options.max_surfels) return Status();
+    return Status(ErrorCode::kCountTooLarge, what + " (level " + std::to_string(grid_level) + ") has " +
+                                                 std::to_string(vertices) + " vertices, over the limit of " +
+                                                 std::to_string(options.max_surfels) + " surfels");
+  };
+  if (Status s = withinLimit(coded_level, "the coded grid"); !s.ok()) return s;
+  if (Status s = withinLimit(color_level, "the colour grid"); !s.ok()) return s;
+  if (Status s = withinLimit(level, "the output grid"); !s.ok()) return s;
   const std::shared_ptr<const Icosphere> coded_grid = Icosphere::get(coded_level);
   const uint8_t* stream = view->stream;
   std::size_t stream_size = view->stream_available;
@@ -1576,6 +1595,7 @@ Result<DecodedSurface> decompress(const uint8_t* data, std::size_t size, const D
     if (mask_level <= above)
       return Status(ErrorCode::kCorruptStream, std::string(what) + " level " + std::to_string(mask_level) +
                                                    " is not finer than the hole mask's " + std::to_string(above));
+    if (Status s = withinLimit(mask_level, std::string("the ") + what + "'s grid"); !s.ok()) return s;
     Result<std::vector<uint8_t>> mask =
         decodeTrimMask(stream + used, mask_size, mask_level > coded_level ? *Icosphere::get(mask_level) : *coded_grid, mask_level, model);
     stream += used + mask_size;
@@ -1589,8 +1609,6 @@ Result<DecodedSurface> decompress(const uint8_t* data, std::size_t size, const D
     if (!mask.ok()) return mask.status();
     trimmed = std::move(*mask);
   }
-  const bool split = (header.flags & kFlagSplitColor) != 0;
-  const int color_level = split ? header.color_level : coded_level;
   // The snap and outlier masks follow the hole mask (versions 1.3, 1.4) or, deferred (1.5), the
   // first P coefficient bytes; a prefix that ends before they do decodes those P bytes without them.
   std::vector<uint8_t> joined;  // deferred: the coefficient bytes on both sides of the masks
@@ -1648,11 +1666,6 @@ Result<DecodedSurface> decompress(const uint8_t* data, std::size_t size, const D
   } else if (Status masks = readLaterMasks(stream, stream_size); !masks.ok()) {
     return masks;
   }
-  const int level = options.level >= 0 ? options.level
-                    : std::min(std::max(coded_level, color_level) + ((header.flags & kFlagRefine) ? 1 : 0), kMaxLevel);
-  if (level > kMaxLevel)
-    return Status(ErrorCode::kInvalidArgument, "decompress: level " + std::to_string(level) + " exceeds " +
-                                                   std::to_string(kMaxLevel));
   r.level = level;
   r.snapped_vertices = std::size_t(
       std::count(snapped.begin(), snapped.begin() + std::ptrdiff_t(std::min(snapped.size(), Icosphere::vertexCount(level))), 1));

@@ -696,7 +696,7 @@ int runCompress(const CompressArgs& a) {
 
 struct DecompressArgs {
   std::string in, out, mesh_out;
-  std::size_t max_bytes = 0;
+  std::size_t max_bytes = 0, max_surfels = 0;
   int level = -1;
   bool keep_outliers = false, keep_gaps = false, mesh_splats = false;
 };
@@ -710,6 +710,7 @@ int runDecompress(const DecompressArgs& a, const OutputOptions& output) {
   if (!bytes.ok()) return fail(bytes.status());
   sw::DecompressOptions options;
   if (a.max_bytes > 0) options.max_bytes = a.max_bytes;
+  if (a.max_surfels > 0) options.max_surfels = a.max_surfels;
   options.level = a.level;
   options.keep_outliers = a.keep_outliers;
   options.keep_gaps = a.keep_gaps;
@@ -1391,6 +1392,10 @@ int main(int argc, char** argv) {
                          "Output grid level (above the coded level: butterfly refinement, without the new vertices on edges "
                          "that span a gap; below it: the coded surface at that level's vertices)")
       ->check(CLI::Range(0, 10));
+  decompress->add_option("--max-surfels", decomp.max_surfels,
+                         "Refuse a file whose grids (coded, colour, output, masks) have more vertices than this, before "
+                         "building them (a header may ask for up to 10,485,762)")
+      ->check(CLI::PositiveNumber);
   decompress->add_option("--mesh", decomp.mesh_out, "Also write the decoded surface as a triangle mesh .ply");
   decompress->add_flag("--keep-outliers", decomp.keep_outliers,
                        "Keep the vertices the file's outlier mask drops (the decoded vertices far off the input)");

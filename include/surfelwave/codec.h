@@ -203,6 +203,10 @@ struct DecompressOptions {
   // longest incident edge). Default: fitted to the nearest decoded points (fitSplatsToNeighbours),
   // so that triangles spanning a crushed part do not stand splats edge-on or over the surface.
   bool mesh_splats = false;
+  // Refuse (kCountTooLarge), before building it, any grid of more vertices than this: the coded,
+  // colour and output grids and those of the masks. A file's header sets them, up to level 10
+  // (10,485,762 vertices); a server decoding files it does not trust bounds its work here.
+  std::size_t max_surfels = std::numeric_limits<std::size_t>::max();
 };
 
 struct DecompressReport {

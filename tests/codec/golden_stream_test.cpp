@@ -16,6 +16,7 @@
 
 #include "surfelwave/codec.h"
 #include "surfelwave/io.h"
+#include "util/crc32.h"
 
 namespace surfelwave {
 namespace {
@@ -40,14 +41,25 @@ uint64_t surfaceHash(const DecodedSurface* out) {
   return h;
 }
 
-Result<DecodedSurface> decodeFile(const std::string& name, std::size_t size, DecompressReport* report) {
+std::string goldenBytes(const std::string& name) {
   Result<std::string> bytes = readFile(std::string(SURFELWAVE_TEST_DATA) + "/" + name);
-  if (!bytes.ok()) return bytes.status();
-  EXPECT_EQ(bytes->size(), size);
+  EXPECT_TRUE(bytes.ok()) << bytes.status().toString();
+  return bytes.ok() ? *bytes : std::string();
+}
+
+Result<DecodedSurface> decodeBytes(const std::string& bytes, const DecompressOptions& options = {},
+                                   DecompressReport* report = nullptr) {
+  return decompress(reinterpret_cast<const uint8_t*>(bytes.data()), bytes.size(), options, report);
+}
+
+Result<DecodedSurface> decodeFile(const std::string& name, std::size_t size, DecompressReport* report) {
+  const std::string bytes = goldenBytes(name);
+  EXPECT_EQ(bytes.size(), size);
+  if (bytes.size() < 6) return Status(ErrorCode::kFileRead, name);
   const int major = name[std::string("golden-v").size()] - '0', minor = name[std::string("golden-v1.").size()] - '0';
-  EXPECT_EQ(uint8_t((*bytes)[4]), major);
-  EXPECT_EQ(uint8_t((*bytes)[5]), minor);
-  return decompress(reinterpret_cast<const uint8_t*>(bytes->data()), bytes->size(), {}, report);
+  EXPECT_EQ(uint8_t(bytes[4]), major);
+  EXPECT_EQ(uint8_t(bytes[5]), minor);
+  return decodeBytes(bytes, {}, report);
 }
 
 // What one frozen file decodes to. −1: not checked.
@@ -102,6 +114,39 @@ TEST_P(GoldenStream, DecodesToTheFrozenSurface) {
 
 INSTANTIATE_TEST_SUITE_P(Frozen, GoldenStream, testing::ValuesIn(kGolden),
                          [](const testing::TestParamInfo<Golden>& info) { return std::string(info.param.name); });
+
+// The surfel limit refuses each grid before it is built, names it, and lets a grid of exactly
+// the limit through.
+TEST(GoldenStreamLimit, EveryGridIsHeldToTheSurfelLimit) {
+  const std::string geometry = goldenBytes("golden-v2.0-blob-geometry-400.sfw");  // level 4: 2,562 vertices
+  DecompressOptions options;
+  options.max_surfels = 2562;
+  Result<DecodedSurface> at_limit = decodeBytes(geometry, options);
+  ASSERT_TRUE(at_limit.ok()) << at_limit.status().toString();
+  EXPECT_EQ(surfaceHash(&*at_limit), 0x6d747e565e9d8c48ull);
+  auto refused = [](const Result<DecodedSurface>& out, const std::string& what) {
+    ASSERT_FALSE(out.ok());
+    EXPECT_EQ(out.status().code(), ErrorCode::kCountTooLarge);
+    EXPECT_NE(out.status().message().find(what), std::string::npos) << out.status().message();
+  };
+  options.max_surfels = 2561;
+  refused(decodeBytes(geometry, options), "the coded grid (level 4) has 2562 vertices, over the limit of 2561");
+  options.max_surfels = 2562;
+  options.level = 5;
+  refused(decodeBytes(geometry, options), "the output grid (level 5) has 10242 vertices");
+  // Coded on level 4, colour on level 5; put out on level 4.
+  options.level = 4;
+  refused(decodeBytes(goldenBytes("golden-v1.6-open-blob-snap-3000.sfw"), options), "the colour grid (level 5)");
+  // A header rewritten to level 10 (its checksum mended) is refused on the header alone.
+  std::string level10 = geometry;
+  const std::size_t header_size = uint8_t(level10[6]);
+  level10[7] = 10;
+  const uint32_t crc = crc32(reinterpret_cast<const uint8_t*>(level10.data()), header_size - 4);
+  for (int k = 0; k < 4; ++k) level10[header_size - 4 + std::size_t(k)] = char((crc >> (8 * k)) & 0xFF);
+  options = {};
+  options.max_surfels = 1000000;
+  refused(decodeBytes(level10, options), "the coded grid (level 10) has 10485762 vertices");
+}
 
 }  // namespace
 }  // namespace surfelwave

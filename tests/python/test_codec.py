@@ -242,6 +242,26 @@ def test_damaged_streams_raise_error_with_the_right_code(cli_stream):
     assert (e.value.code, e.value.code_name) == (501, "newer_version")
 
 
+def test_the_surfel_limit_refuses_a_larger_grid_in_the_cli_and_python(cli_stream, tmp_path, cli):
+    data = cli_stream[0].read_bytes()
+    _, report = surfelwave.decompress(data)
+    vertices = 10 * 4 ** report["level"] + 2
+    _, limited = surfelwave.decompress(data, max_surfels=vertices)
+    assert limited["surfels_out"] == report["surfels_out"]
+    with pytest.raises(surfelwave.Error) as e:
+        surfelwave.decompress(data, max_surfels=vertices - 1)
+    assert (e.value.code, e.value.code_name) == (207, "count_too_large")
+    assert f"has {vertices} vertices, over the limit of {vertices - 1} surfels" in str(e.value)
+    with pytest.raises(ValueError):
+        surfelwave.decompress(data, max_surfels=0)
+    out = tmp_path / "limited.ply"
+    with pytest.raises(AssertionError) as e:
+        cli("decompress", cli_stream[0], out, "--max-surfels", vertices - 1)
+    assert "failed (1)" in str(e.value) and "count_too_large" in str(e.value)
+    assert f"over the limit of {vertices - 1} surfels" in str(e.value)
+    assert not out.exists()
+
+
 def test_compress_refuses_what_it_cannot_code(tmp_path):
     two = surfelwave.generate("two-spheres", count=1200, resolution=32)
     with pytest.raises(surfelwave.Error) as e:
