@@ -29,7 +29,10 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, std::size_t size) {
   } else {
     file.assign(data, data + size);
   }
-  surfelwave::Result<surfelwave::DecodedSurface> out = surfelwave::decompress(file.data(), file.size());
+  // Grids above level 7 run the same code on more vertices, seconds each: the limit refuses them.
+  surfelwave::DecompressOptions options;
+  options.max_surfels = 163842;
+  surfelwave::Result<surfelwave::DecodedSurface> out = surfelwave::decompress(file.data(), file.size(), options);
   if (out.ok() && out->surfels.size() != out->mesh.vertices.size()) std::abort();
   return 0;
 }
