@@ -75,21 +75,23 @@ Result<ReferenceSet> selectReferences(const SurfelGraph& graph, std::size_t n, s
     }
     if (guess == next) {
       keep(next, solver.run(next));
-    } else {
-#pragma omp parallel sections num_threads(2)
-      {
-#pragma omp section
-        solver.run(next);
-#pragma omp section
-        guess_solver->run(guess);
-      }
-      keep(next, solver.distances());
-      if (argmax(nearest) == guess) {
-        keep(guess, guess_solver->distances());
-        ++refs.guessed;
-      }
+      next = argmax(nearest);
+      continue;
     }
+#pragma omp parallel sections num_threads(2)
+    {
+#pragma omp section
+      solver.run(next);
+#pragma omp section
+      guess_solver->run(guess);
+    }
+    keep(next, solver.distances());
     next = argmax(nearest);
+    if (next == guess) {
+      keep(guess, guess_solver->distances());
+      ++refs.guessed;
+      next = argmax(nearest);
+    }
   }
   return refs;
 }
