@@ -1255,24 +1255,24 @@ Result<LevelChoice> chooseLevel(Prepared& prepared, const CompressOptions& optio
       }
     }
   }
-  // Optimising one measure alone, J + 1 is tried on the other map too (the balanced search spares
-  // its dearest trial): max-planck at 0.06 bpp scored by E_RMS took the warp on J, lost with it on
-  // J + 1 (7.42e-3) and kept level 5 refined (7.37e-3), where J + 1 unwarped gives 6.78e-3.
-  if (!prepared.unwarped.empty() && options.optimize != Optimize::kBalanced) {
-    const auto finer = std::find_if(tried.begin(), tried.end(), [&](const auto& t) { return t.first == base + 1; });
-    if (finer != tried.end()) {
-      const bool warped = finer->second;
-      if (Status s = r.area_warp_used == warped ? tryOtherMap(base + 1) : trial(base + 1); !s.ok()) return s;
-    }
-  }
-  // The warp was judged on the J grid: on a coarser level that won, coded or refined (by the
-  // keys so far; the winner's own hint is scored later), the other map may be the better (the
-  // armadillo at 1 bpp scored by E_RMS: level 4 refined, on the other map). J + 1, whose trial is
-  // the dearest (3 s of the bunny's search), only when optimising one measure (above).
+  // Codes `level` on the warped map or the map as it is, unless that pair was tried.
   auto tryMap = [&](int level, bool warped) -> Status {
     if (std::find(tried.begin(), tried.end(), std::pair{level, warped}) != tried.end()) return Status();
     return r.area_warp_used == warped ? trial(level) : tryOtherMap(level);
   };
+  // The warp was judged on the J grid; on another level the other map may be the better.
+  // Optimising one measure alone, J + 1 is tried on the other map too (the balanced search spares
+  // its dearest trial, 3 s of the bunny's search): max-planck at 0.06 bpp scored by E_RMS took the
+  // warp on J, lost with it on J + 1 (7.42e-3) and kept level 5 refined (7.37e-3), where J + 1
+  // unwarped gives 6.78e-3.
+  if (!prepared.unwarped.empty() && options.optimize != Optimize::kBalanced) {
+    const auto finer = std::find_if(tried.begin(), tried.end(), [&](const auto& t) { return t.first == base + 1; });
+    if (finer != tried.end()) {
+      if (Status s = tryMap(base + 1, !finer->second); !s.ok()) return s;
+    }
+  }
+  // A coarser level that won, coded or refined (by the keys so far; the winner's own hint is scored
+  // later): the armadillo at 1 bpp scored by E_RMS took level 4 refined, on the other map.
   if (!prepared.unwarped.empty() && best.level < base) {
     if (Status s = tryMap(best.level, !r.area_warp_used); !s.ok()) return s;
   }
