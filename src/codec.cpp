@@ -1163,6 +1163,13 @@ Result<LevelChoice> chooseLevel(Prepared& prepared, const CompressOptions& optio
   double best_key = std::numeric_limits<double>::infinity();  // score + kLevelSearchStep · level
   double refined_key = best_key;                                // of best.refined
   std::vector<std::pair<int, bool>> tried;  // (level, area warp used) of every trial
+  // Keeps a refined candidate (its file decoded one level finer scored `score`) where its key is
+  // the lowest so far.
+  auto offerRefined = [&](int level, const std::vector<uint8_t>& file, const CompressReport& report, double score) {
+    if (!(score + kLevelSearchStep * level < refined_key)) return;
+    refined_key = score + kLevelSearchStep * level;
+    best.refined = {level, file, report, score};
+  };
   // Scores `level` and keeps it if it is the best so far. A level other than the base that
   // cannot be coded is skipped; the base level's failure is the caller's.
   auto trial = [&](int level) -> Status {
@@ -1187,10 +1194,7 @@ Result<LevelChoice> chooseLevel(Prepared& prepared, const CompressOptions& optio
       Result<double> refined = refinedScore(prepared, *file, level, options.optimize);
       if (!refined.ok()) return refined.status();
       refined_score = *refined;
-      if (*refined + kLevelSearchStep * level < refined_key) {
-        refined_key = *refined + kLevelSearchStep * level;
-        best.refined = {level, *file, report, *refined};
-      }
+      offerRefined(level, *file, report, *refined);
     }
     const double key = *score + kLevelSearchStep * level;
     if (key < best_key) {
@@ -1240,19 +1244,16 @@ Result<LevelChoice> chooseLevel(Prepared& prepared, const CompressOptions& optio
     if (!searchConsiders(finer, base) ||
         double(Icosphere::vertexCount(finer)) > kMaxVerticesPerSurfel * double(n))
       break;
-    LevelChoice::Refined beaten{best.level, best.file, best.report, 0.0};
-    if (Status s = trial(finer); !s.ok()) return s;
     // Where the finer level wins, the level it beat, refined (its hint, which compress scores for
     // the winner only), is a candidate too: scored by E_RMS, the lion at 2 bpp took level 6
-    // (4.13e-3) where level 5 refined gives 3.88e-3.
-    if (best.level == finer && !split && options.refine_hint && beaten.report.channels == 3) {
-      Result<double> refined = refinedScore(prepared, beaten.file, beaten.level, options.optimize);
+    // (4.13e-3) where level 5 refined gives 3.88e-3. Its file is kept aside for that.
+    std::optional<LevelChoice::Refined> beaten;
+    if (!split && options.refine_hint && best.report.channels == 3) beaten = {best.level, best.file, best.report, 0.0};
+    if (Status s = trial(finer); !s.ok()) return s;
+    if (best.level == finer && beaten) {
+      Result<double> refined = refinedScore(prepared, beaten->file, beaten->level, options.optimize);
       if (!refined.ok()) return refined.status();
-      if (*refined + kLevelSearchStep * beaten.level < refined_key) {
-        refined_key = *refined + kLevelSearchStep * beaten.level;
-        beaten.score = *refined;
-        best.refined = std::move(beaten);
-      }
+      offerRefined(beaten->level, beaten->file, beaten->report, *refined);
     }
   }
   // Codes `level` on the warped map or the map as it is, unless that pair was tried.
