@@ -41,7 +41,8 @@
 //    as MDS makes of the bunny) no local repair can undo them, and the map is rebuilt by 1 and 2;
 //    the report's steps are then named "rebuilt-…".
 // 4. Large sets (from kMultilevelMin surfels): 1 and 2 on a Poisson-disk subset of about
-//    kCoarseTarget surfels (every reference kept), whose graph joins two kept surfels when their
+//    kCoarseTarget surfels (from kMaxCoarsening · kMultilevelMin, 1 / kMaxCoarsening of the set,
+//    itself mapped through a subset; every reference kept), whose graph joins two kept surfels when their
 //    cells in the full graph touch (one multi-source Dijkstra; this keeps the full graph's
 //    topology). Every other surfel is then placed by the first-order (least-squares local) maps
 //    of the nearby kept surfels, the resulting scattered folds are untangled by the penalty alone
@@ -101,6 +102,7 @@ constexpr double kKeepFraction = 0.25;  // a step may not lower any q below this
 constexpr double kMaxStepRad = 0.2;    // largest point move per line-search trial
 constexpr std::size_t kMultilevelMin = 20000;  // from this many surfels, solve on a subset first
 constexpr std::size_t kCoarseTarget = 5000;    // its size
+constexpr std::size_t kMaxCoarsening = 32;     // from kMaxCoarsening · kMultilevelMin: a subset of 1 / that
 constexpr int kFineIterations = 10;            // Newton steps on all surfels after the subset
 constexpr int kUntangleRound = 5;              // Newton steps of the untangling between shrinks of its free set
 constexpr int kUntangleRings = 3;              // graph rings around each fold that the untangling frees
@@ -1813,10 +1815,14 @@ Result<SpherePoints> foldFreeMap(const SurfelSet& surfels, const SurfelGraph& gr
       // The subset's graph can join thin parts that the full graph keeps apart; then its map
       // folds, and the full set is solved directly.
       const std::size_t logged = rep.stress.size();
-      Result<SpherePoints> x = buildMultilevel(first, kCoarseTarget);
+      // One subset of kCoarseTarget under a very large set is dearer than two levels: the armadillo
+      // at 1.28M took 23 s to its prolongation from 5,000 surfels, and 10 s through 40,000 (whose
+      // own map is multilevel), to a lower eq. 3.
+      const std::size_t target = n >= kMaxCoarsening * kMultilevelMin ? n / kMaxCoarsening : kCoarseTarget;
+      Result<SpherePoints> x = buildMultilevel(first, target);
       // A denser subset where the coarse map folds (a thin part its graph cannot resolve), on
       // sets too large for the direct fallback.
-      if (!x.ok() && n > kDirectHarmonicMax) x = buildMultilevel(first, 4 * kCoarseTarget);
+      if (!x.ok() && n > kDirectHarmonicMax) x = buildMultilevel(first, 4 * target);
       if (x.ok() && (foldedFraction(surfels, graph, *x) == 0.0 || n > kDirectHarmonicMax)) return x;
       if (n > kDirectHarmonicMax) return x.status();
       rep.stress.resize(logged);
