@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "coding/container.h"
+#include "sphere/icosphere.h"
 #include "surfelwave/codec.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, std::size_t size) {
@@ -31,7 +32,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, std::size_t size) {
   }
   // Grids above level 7 run the same code on more vertices, seconds each: the limit refuses them.
   surfelwave::DecompressOptions options;
-  options.max_surfels = 163842;
+  options.max_surfels = surfelwave::Icosphere::vertexCount(7);
   surfelwave::Result<surfelwave::DecodedSurface> out = surfelwave::decompress(file.data(), file.size(), options);
   if (out.ok() && out->surfels.size() != out->mesh.vertices.size()) std::abort();
   return 0;

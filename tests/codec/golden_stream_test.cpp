@@ -12,6 +12,7 @@
 // (level 4, local frames) and `compress --bytes 900` (split colour, share and levels automatic).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cstring>
 
 #include "surfelwave/codec.h"
@@ -123,7 +124,11 @@ TEST(GoldenStreamLimit, EveryGridIsHeldToTheSurfelLimit) {
   options.max_surfels = 2562;
   Result<DecodedSurface> at_limit = decodeBytes(geometry, options);
   ASSERT_TRUE(at_limit.ok()) << at_limit.status().toString();
-  EXPECT_EQ(surfaceHash(&*at_limit), 0x6d747e565e9d8c48ull);
+  const auto frozen = std::find_if(std::begin(kGolden), std::end(kGolden), [](const Golden& g) {
+    return std::string(g.file) == "golden-v2.0-blob-geometry-400.sfw";
+  });
+  ASSERT_NE(frozen, std::end(kGolden));
+  EXPECT_EQ(surfaceHash(&*at_limit), frozen->hash);
   auto refused = [](const Result<DecodedSurface>& out, const std::string& what) {
     ASSERT_FALSE(out.ok());
     EXPECT_EQ(out.status().code(), ErrorCode::kCountTooLarge);
